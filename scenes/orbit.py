@@ -75,9 +75,10 @@ def setup(p):
         energy = 0.5 * red * relv @ relv - G * m1 * m2 / r
         ang = red * np.cross(rel, relv)[2]
         exact = kepler_separation(t, a, e, mu)
-        cosang = np.dot(rel[:2], exact) / (np.linalg.norm(rel[:2]) * np.linalg.norm(exact))
+        # the angle from atan2(|cross|, dot): arccos of the cosine loses all digits below ~1e-8 rad
+        cross = rel[0] * exact[1] - rel[1] * exact[0]
         return {"energy_error": abs(energy - energy0) / abs(energy0), "angular_momentum_error": abs(ang - ang0) / ang0,
-                "phase_error": float(np.arccos(np.clip(cosang, -1, 1))),
+                "phase_error": float(np.arctan2(abs(cross), np.dot(rel[:2], exact))),
                 "position_error": float(np.linalg.norm(rel[:2] - exact) / a)}
 
     return taichi_sph.Setup(physics=physics, particles={"x": x, "v": v, "m": np.array([m1, m2]),

@@ -2,15 +2,15 @@
 
 The hydrostatic profile (Tillotson EOS, iron core + rock mantle, isothermal or
 uniform u) gives equal-mass particles on near-equal-area shells; damped SPH +
-self-gravity settles them (rms speed < 1% of the escape speed); the scene then
-evolves the settled planet for ``t_end`` with no damping and measures how well it
-stays in equilibrium. Metrics: rms speed over the escape speed, and the mean
-relative deviation of the SPH density from the hydrostatic profile
-(taichi_sph/analysis/profile.py): ``profile_error_smoothed`` against the profile as
-an SPH kernel sum sees it (the resolution's own smoothing of the centre, the core
-boundary and the surface taken out), ``profile_error_interior`` against the profile
-itself away from the surface and core boundary, ``profile_error_all`` over all
-particles.
+self-gravity settles them at the profile's temperature (rms speed < 1% of the
+escape speed); the scene then evolves the settled planet for ``t_end`` with no
+damping and measures how well it stays in equilibrium. Metrics: rms speed over the
+escape speed, and the mean relative deviation of the SPH density from the
+hydrostatic profile (taichi_sph/analysis/profile.py): ``profile_error_interior``
+against the profile itself away from the surface and core boundary (the
+equilibrium's measure), ``profile_error_smoothed`` against the profile as an SPH
+kernel sum sees it (the placement's measure), ``profile_error_all`` over all
+particles (dominated by the surface and core-boundary layers).
 """
 import numpy as np
 

@@ -32,6 +32,13 @@ class Physics:
     rtol: float = 1e-6  # relative tolerance of the adaptive integrators (rkf12, rkf45, auto)
     atol: float = 1e-9  # absolute tolerance, in units of the state's typical magnitudes (integrators/rkf.py)
     damping: float = 0.0  # relaxation: a -= damping * v (1/time), 0 in a real run
+    # Relaxation of a body towards its profile's thermal state (at most one; both off in a real run):
+    # fixed_temperature (K): u = u_cold(rho) + C_V T at every evaluation and du/dt = 0 (an EOS with
+    # a temperature, Tillotson); fixed_energy: du/dt = 0, u keeps its initial values. The isothermal /
+    # uniform-u analogues of SWIFT's --enable-planetary-fixed-entropy settling (SWIFT docs, Planetary
+    # initial conditions): the settling's viscous and PdV heating cannot change the thermal profile.
+    fixed_temperature: float | None = None
+    fixed_energy: bool = False
 
     def __post_init__(self):
         if self.dim not in (1, 2, 3):
@@ -44,6 +51,15 @@ class Physics:
             raise ValueError(f"courant={self.courant}: allowed range is (0, 1]")
         if not self.h_max > 0:
             raise ValueError(f"h_max={self.h_max}: must be positive")
+        if self.fixed_temperature is not None:
+            if not (self.fixed_temperature > 0 and math.isfinite(self.fixed_temperature)):
+                raise ValueError(f"fixed_temperature={self.fixed_temperature}: allowed range is (0, inf) K")
+            if self.fixed_energy:
+                raise ValueError("fixed_temperature and fixed_energy: choose at most one")
+            if not (self.hydro and hasattr(self.eos, "energy_at_temperature")):
+                raise ValueError("fixed_temperature needs hydro with an EOS that has a temperature (Tillotson)")
+        if self.fixed_energy and not self.hydro:
+            raise ValueError("fixed_energy needs hydro")
         self.box = tuple(float(b) for b in self.box) + (0.0,) * (3 - len(self.box))
 
     def modules(self) -> list[str]:
@@ -59,5 +75,9 @@ class Physics:
             mods.append("periodic")
         if self.damping:
             mods.append("damping")
+        if self.fixed_temperature is not None:
+            mods.append("fixed_temperature")
+        if self.fixed_energy:
+            mods.append("fixed_energy")
         mods.append(self.integrator)
         return mods

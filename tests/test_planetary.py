@@ -21,13 +21,19 @@ def test_settled_planet_stays_in_equilibrium(tmp_path):
     history = summary["error_history"]
     assert len(history) == 6 and history[-1]["time"] == pytest.approx(5.0)
     assert max(h["rms_speed_over_vesc"] for h in history) < 0.01
-    # Within 2% of the hydrostatic profile as the SPH sum sees it, for all 5 h (measured 1.21-1.25%).
-    assert max(h["profile_error_smoothed"] for h in history) < 0.02
+    # Within 2% of the hydrostatic profile away from the surface and the core boundary, for all
+    # 5 h (measured 0.19-0.34%; 6.2-6.6% when the settling was left to heat the core).
+    assert max(h["profile_error_interior"] for h in history) < 0.02
+    # The layers within a kernel of the surface and of the core boundary: against the profile as
+    # the SPH sum sees it (measured 2.6%) and over all particles (7.0%), steady for 5 h.
+    assert max(h["profile_error_smoothed"] for h in history) < 0.04
     assert abs(history[-1]["profile_error_smoothed"] - history[0]["profile_error_smoothed"]) < 0.002
-    # Against the raw profile: at 600 particles h ~ 0.2 R_E, so even the interior (1.5 h from the
-    # surface and the core boundary) is smoothed: 6.2-6.6%, falling with N (docs/verification).
-    assert max(h["profile_error_interior"] for h in history) < 0.08
     assert abs(history[-1]["profile_error_all"] - history[0]["profile_error_all"]) < 0.005
+    # settled at the profile's 2000 K: no hot core (the same planet settled with the energy
+    # equation on had 16,000 K at its centre)
+    with h5py.File(tmp_path / "snapshot_0000.hdf5") as f:
+        T = f["PartType0/Temperatures"][:]
+    assert np.median(T) == pytest.approx(2000.0, rel=1e-3) and T.max() < 2100.0, (np.median(T), T.max())
     cons = summary["conservation"]
     assert cons["mass"] == 0.0 and cons["energy"] < 0.01 and cons["momentum"] < 1e-10
     assert "gravity" in summary["modules"] and "tillotson" in summary["modules"]
@@ -115,3 +121,58 @@ def test_impact_from_earlier_relaxed_bodies(tmp_path):
     summary = sim.run()
     assert summary["status"] == "completed"
     assert json.loads(json.dumps(summary["impact"], default=str))
+
+
+# ------------------------------------------------------------------ relaxation switches
+def _granite_cloud(**relaxation):
+    """400 granite particles, random in a cube of 0.4 R_E (densities around and above rho0), one
+    evaluation of the rates with a relaxation switch of Physics on."""
+    from taichi_sph.eos.tillotson import Tillotson
+
+    rng = np.random.default_rng(7)
+    n = 400
+    side = 0.4
+    rho_mean = 4000.0 / PLANETARY.density  # kg/m^3 -> internal: compressed granite (rho0 = 2680)
+    particles = {"x": rng.uniform(0, side, (n, 3)), "v": rng.normal(scale=0.1, size=(n, 3)),
+                 "m": np.full(n, rho_mean * side**3 / n), "h": np.full(n, 0.1), "u": rng.uniform(0.5, 2.0, n) * 1e-3,
+                 "mat": np.full(n, 101, np.int32)}
+    physics = ts.Physics(dim=3, eos=Tillotson([101]), **relaxation)
+    sim = ts.Simulation(ts.Setup(physics=physics, particles=particles, t_end=0.1, units=PLANETARY), progress=False)
+    sim.system.rates()
+    return particles, sim.particles(), physics
+
+
+def test_fixed_temperature_sets_u_from_density_and_holds_it():
+    from taichi_sph.eos import energy_from_temperature
+
+    _, p, physics = _granite_cloud(fixed_temperature=2000.0)
+    assert "fixed_temperature" in physics.modules()
+    assert np.all(p["dudt"] == 0.0)
+    rho_si = p["rho"] * PLANETARY.density
+    assert rho_si.max() > 2680.0 > rho_si.min()  # both sides of rho0: the cold energy is on and off
+    expected = energy_from_temperature("granite", rho_si, np.full_like(rho_si, 2000.0))
+    np.testing.assert_allclose(p["u"] * PLANETARY.specific_energy, expected, rtol=1e-12)
+
+
+def test_fixed_energy_holds_u():
+    start, p, physics = _granite_cloud(fixed_energy=True)
+    assert "fixed_energy" in physics.modules()
+    assert np.all(p["dudt"] == 0.0) and np.array_equal(p["u"], start["u"])
+    _, free, _ = _granite_cloud()
+    assert np.any(free["dudt"] != 0.0)  # without the switch the same cloud heats and cools
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"fixed_temperature": -5.0}, r"fixed_temperature=-5.0: allowed range is \(0, inf\) K"),
+    ({"fixed_temperature": 2000.0, "fixed_energy": True}, "choose at most one"),
+    ({"fixed_temperature": 2000.0, "eos": "ideal"}, "needs hydro with an EOS that has a temperature"),
+    ({"fixed_energy": True, "hydro": False}, "fixed_energy needs hydro"),
+])
+def test_relaxation_switches_checked(kwargs, match):
+    from taichi_sph.eos.ideal_gas import IdealGas
+    from taichi_sph.eos.tillotson import Tillotson
+
+    kwargs = dict(kwargs)
+    eos = IdealGas(5 / 3) if kwargs.pop("eos", None) == "ideal" else Tillotson([101])
+    with pytest.raises(ValueError, match=match):
+        ts.Physics(dim=3, eos=None if kwargs.get("hydro") is False else eos, **kwargs)

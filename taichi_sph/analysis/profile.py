@@ -12,9 +12,15 @@ particles placed exactly on a profile rho(r) measure the *smoothed* profile
 density jump (the core-mantle boundary, the surface) and where the profile curves
 (the centre) rho_W differs from rho by several per cent at h ~ 0.1-0.2 R, which is
 the resolution of a few thousand particles (Kegerreis et al. 2019, MNRAS 487, 5029,
-sec. 3, discuss the same smoothing of boundaries in settled SWIFT planets). Comparing
-a settled planet with rho_W separates the resolution's smoothing, which is
-the kernel's and expected, from a settling or placement error, which is not.
+sec. 3, discuss the same smoothing of boundaries in settled SWIFT planets).
+
+rho_W is what particles *placed* on the profile measure. A body *settled* at its
+profile's temperature is a different thing: its pressure must carry the weight above
+it, pressure is a function of the SPH density, so away from the boundaries the
+particles rearrange until their SPH density is the hydrostatic rho itself (measured:
+0.2-0.4% at N = 600-1000), above rho_W where the profile curves. rho_W stays the
+reference within a kernel of the core boundary, where no arrangement of one kernel
+sum can reproduce a jump.
 
 The integral is done per particle with the simulation's own kernel code (a Taichi
 kernel): Gauss-Legendre in s and the midpoint rule in r' over the kernel's support.
@@ -96,11 +102,13 @@ def profile_errors(profile_r, profile_rho, *, x, m, rho, h, radius, core_radius=
 
     Radii are measured from the centre of mass. Returned (each a mean of |rho_i / rho_ref(r_i) - 1|):
 
-    * ``smoothed``: against rho_W (the profile as the SPH sum sees it, :func:`smoothed_profile_density`),
-      over the particles whose kernel does not reach the surface (r_i < radius - support h_i);
     * ``interior``: against rho(r) itself, over particles more than 1.5 h from the surface and from the
-      core boundary (None when there are none: a low resolution where h spans the layers);
-    * ``all``: against rho(r), over all particles.
+      core boundary (None when there are none: a low resolution where h spans the layers) -- the
+      measure of a settled body's equilibrium;
+    * ``smoothed``: against rho_W (the profile as the SPH sum sees it, :func:`smoothed_profile_density`),
+      over the particles whose kernel does not reach the surface (r_i < radius - support h_i) -- the
+      measure of a placement (a settled body sits a few per cent above rho_W at its centre);
+    * ``all``: against rho(r), over all particles (the surface and the core boundary dominate it).
     """
     r = np.linalg.norm(x - (m[:, None] * x).sum(0) / m.sum(), axis=1)
     rho_ref = np.interp(r, profile_r, profile_rho)

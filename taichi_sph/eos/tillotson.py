@@ -345,6 +345,17 @@ class Tillotson(EquationOfState):
             T = ti.math.nan
         return T
 
+    @ti.func
+    def energy_at_temperature(self, rho, T, mat):
+        """u = u_cold(rho) + C_V T (internal units; T in kelvin), the inverse of :meth:`temperature`
+        for T > 0 (NaN if ``mat`` unknown)."""
+        s = self.slot(mat)
+        sc = ti.max(s, 0)
+        u = self._u_cold(rho, sc) + self.par[sc, _CV] * T
+        if s < 0:
+            u = ti.math.nan
+        return u
+
     # ------------------------------------------------------------------ host kernel
     @ti.kernel
     def _host_kernel(self, rho: ti.types.ndarray(ndim=1), u: ti.types.ndarray(ndim=1),

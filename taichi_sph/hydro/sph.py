@@ -38,12 +38,14 @@ class SPHHydro:
     ``grid`` is the run's :class:`~taichi_sph.neighbours.NeighbourSearch`, ``kernel`` a
     :class:`~taichi_sph.kernels.Kernel`, ``eos`` an EOS with ``pressure_soundspeed``,
     ``viscosity`` a :class:`Viscosity` or None, ``h_max`` the smoothing-length cap.
+    ``fixed_temperature`` (K) / ``fixed_energy``: relaxation only (see :class:`~taichi_sph.physics.Physics`).
     """
 
     FIELDS = ("x", "v", "a", "m", "h", "u", "dudt", "rho", "P", "cs", "omega", "divv", "curlv",
               "vsig", "n_ngb", "balsara", "h_done")
 
-    def __init__(self, particles, grid, kernel, eos, viscosity, eta, h_max, h_tol=1e-4, max_iter=60):
+    def __init__(self, particles, grid, kernel, eos, viscosity, eta, h_max, h_tol=1e-4, max_iter=60,
+                 fixed_temperature=None, fixed_energy=False):
         self.p = particles.require(*self.FIELDS)
         self.grid = grid
         self.kernel = kernel
@@ -60,6 +62,9 @@ class SPHHydro:
         self.h_max = float(h_max)
         self.h_tol = float(h_tol)
         self.max_iter = max_iter
+        self.set_u_from_temperature = fixed_temperature is not None  # compile-time switches
+        self.fixed_temperature = float(fixed_temperature or 0.0)
+        self.hold_energy = fixed_energy or self.set_u_from_temperature  # du/dt = 0
         self.newton_iterations = NEWTON_ITERATIONS  # read when the kernels compile (0: bisect once bracketed)
         self.support = kernel.support
         self.levels = grid.levels
@@ -181,11 +186,14 @@ class SPHHydro:
     # ------------------------------------------------------------------ state
     @ti.kernel
     def compute_state(self, n: ti.i32):
-        """Pressure and sound speed from the EOS, and the Balsara factor."""
+        """Pressure and sound speed from the EOS, and the Balsara factor (u first set from the
+        density at ``fixed_temperature``, when that relaxation is on)."""
         for i in range(n):
             mat = 0
             if ti.static(self.use_mat):
                 mat = self.p.mat[i]
+            if ti.static(self.set_u_from_temperature):
+                self.p.u[i] = self.eos.energy_at_temperature(self.p.rho[i], self.fixed_temperature, mat)
             P, c = self.eos.pressure_soundspeed(self.p.rho[i], self.p.u[i], mat)
             self.p.P[i] = P
             self.p.cs[i] = c
@@ -237,6 +245,8 @@ class SPHHydro:
             for k in ti.static(range(self.dim)):
                 self.p.a[i][k] = acc[k]
             self.p.dudt[i] = acc[self.dim]
+            if ti.static(self.hold_energy):
+                self.p.dudt[i] = 0.0
             self.p.vsig[i] = acc[self.dim + 1]
 
     def rates(self, n: int) -> None:

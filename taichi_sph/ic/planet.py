@@ -69,9 +69,11 @@ def escape_speed(mass, radius, G) -> float:
 
 
 def planet_physics(materials, *, kernel="cubic_spline", low_density="tension", damping=0.0, units=PLANETARY,
-                   h_max=None, eta=None, viscosity=None, **integration):
+                   h_max=None, eta=None, viscosity=None, fixed_temperature=None, fixed_energy=False, **integration):
     """Hydro (Tillotson) + self-gravity for planetary runs, softening matched to the kernel.
 
+    ``damping``, ``fixed_temperature``, ``fixed_energy``: the relaxation switches of
+    :class:`~taichi_sph.physics.Physics` (settling only).
     ``integration``: integrator, rtol, atol (see :func:`taichi_sph.params.integration`)."""
     from ..eos.tillotson import Tillotson
     from ..hydro import Viscosity
@@ -79,7 +81,8 @@ def planet_physics(materials, *, kernel="cubic_spline", low_density="tension", d
 
     return Physics(dim=3, eos=Tillotson(materials, low_density=low_density), kernel=kernel, eta=eta,
                    viscosity=viscosity or Viscosity(), gravity="exponential" if kernel == "exponential" else "cubic_spline",
-                   G=units.G, h_max=h_max or math.inf, damping=damping, **integration)
+                   G=units.G, h_max=h_max or math.inf, damping=damping, fixed_temperature=fixed_temperature,
+                   fixed_energy=fixed_energy, **integration)
 
 
 def _eta(kernel):
@@ -115,6 +118,11 @@ def settle(body: Body, *, kernel="cubic_spline", tol=0.003, max_rounds=10, units
     The default tolerance (0.3%) leaves room for the free evolution afterwards to stay below 1%.
 
     Each round runs 3 free-fall times t_ff = sqrt(R^3 / (G M)); velocities are zeroed between rounds.
+    The profile's thermal state is held while the particles settle: an isothermal body keeps
+    u = u_cold(rho) + C_V T at its own SPH density, a uniform-u body keeps its u (as SWIFT's
+    fixed-entropy settling does). Left to the energy equation, the viscous and PdV work of
+    settling heated a 2000 K Earth's centre to ~16,000 K (N = 1000), and the hotter core
+    settled ~5% below the hydrostatic density.
     """
     from ..scene import Setup
     from ..simulation import Simulation
@@ -123,7 +131,9 @@ def settle(body: Body, *, kernel="cubic_spline", tol=0.003, max_rounds=10, units
     radius = body.meta.get("profile_radius") or body.radius()
     t_ff = math.sqrt(radius**3 / (G * body.mass))
     v_esc = escape_speed(body.mass, radius, G)
-    physics = planet_physics(sorted(set(body.mat.tolist())), kernel=kernel, damping=1.0 / t_ff, units=units)
+    T = body.meta.get("temperature_K")
+    physics = planet_physics(sorted(set(body.mat.tolist())), kernel=kernel, damping=1.0 / t_ff, units=units,
+                             fixed_temperature=T, fixed_energy=T is None)
     state = body.arrays()
     rms = math.inf
     for rounds in range(1, max_rounds + 1):
@@ -150,7 +160,7 @@ def settled_planet(mass_earth, core_fraction, *, n, kernel="cubic_spline", progr
     from ..io.snapshot import write_snapshot
 
     args = dict(mass_earth=mass_earth, core_fraction=core_fraction, n=n, kernel=kernel,
-                precision=backend.current().precision, version=3, **kw)
+                precision=backend.current().precision, version=4, **kw)
     path = backend.cache_dir() / "bodies" / f"planet_{_cache_key(args)}.hdf5"
     if path.exists():
         return load_body(path)

@@ -20,7 +20,8 @@ class Leapfrog(Integrator):
         self.p = system.p
         self.p.require("v_half", like="v")
         self.hydro = system.hydro_on
-        if self.hydro:
+        self.energy = system.evolve_energy
+        if self.energy:
             self.p.require("u_half", like="u")
 
     @ti.kernel
@@ -30,17 +31,18 @@ class Leapfrog(Integrator):
             self.p.v_half[i] = vh
             self.p.x[i] += dt * vh
             self.p.v[i] = vh + 0.5 * dt * self.p.a[i]
-            if ti.static(self.hydro):
+            if ti.static(self.energy):
                 uh = self.p.u[i] + 0.5 * dt * self.p.dudt[i]
                 self.p.u_half[i] = uh
                 self.p.u[i] = uh + 0.5 * dt * self.p.dudt[i]
+            if ti.static(self.hydro):
                 self.system.hydro.predict_h(i, dt)
 
     @ti.kernel
     def _kick(self, n: ti.i32, dt: ti.f64):
         for i in range(n):
             self.p.v[i] = self.p.v_half[i] + 0.5 * dt * self.p.a[i]
-            if ti.static(self.hydro):
+            if ti.static(self.energy):
                 self.p.u[i] = self.p.u_half[i] + 0.5 * dt * self.p.dudt[i]
 
     def step(self, dt_max: float) -> float:

@@ -21,7 +21,7 @@ Which solution is propagated:
   Fehlberg's own choice, b4, the orbit test measures slopes 4.5-4.8 at 400-1600
   steps per orbit: pre-asymptotic, so the cleaner fifth-order variant is used.)
 
-The state is the System's ``state_fields``: x, v (and u with hydro), with
+The state is the System's ``state_fields``: x, v (and u when it is integrated), with
 derivatives v, a (and du/dt). Smoothing lengths are not integrated: each
 ``system.rates()`` solves the grad-h density at the stage positions starting
 from the current h, so after an accepted step h is what the density solve left
@@ -91,20 +91,21 @@ class ExplicitRK(Integrator):
     def __init__(self, system):
         super().__init__(system)
         self.p = p = system.p
-        self.hydro = system.hydro_on
+        self.hydro = system.hydro_on  # sound speeds in the velocity error scale
+        self.energy = system.evolve_energy  # u is a state variable
         self.dim = system.dim
         self.S = S = len(self.A)
         real, cap = p.real, p.capacity
         # stored stages k_0 .. k_{S-2} as (stage, particle) fields; k_{S-1} lives in p.v / p.a / p.dudt
         self.kx = ti.Vector.field(self.dim, real, shape=(S - 1, cap))
         self.kv = ti.Vector.field(self.dim, real, shape=(S - 1, cap))
-        self.ku = ti.field(real, shape=(S - 1, cap)) if self.hydro else None
+        self.ku = ti.field(real, shape=(S - 1, cap)) if self.energy else None
         p.require("rk_x0", like="x").require("rk_h0", like="h")
-        if self.hydro:
+        if self.energy:
             p.require("rk_u0", like="u")
         self.x0 = p.rk_x0
         self.h0 = p.rk_h0
-        self.u0 = p.rk_u0 if self.hydro else None
+        self.u0 = p.rk_u0 if self.energy else None
         # coefficients travel as kernel arguments (no fields to fill: each fill compiles a kernel)
         pad = lambda c: ti.Vector(list(c) + [0.0] * (NMAX - len(c)), ti.f64)  # noqa: E731
         self._rows = [pad(row) for row in self.A]
@@ -137,8 +138,9 @@ class ExplicitRK(Integrator):
                 self.x0[i] = self.p.x[i]
                 self.h0[i] = self.p.h[i]
                 if ti.static(self.hydro):
-                    self.u0[i] = self.p.u[i]
                     self.acc[2 * d + 2] += self.p.cs[i] * self.p.cs[i]
+                if ti.static(self.energy):
+                    self.u0[i] = self.p.u[i]
                     self.acc[2 * d + 3] += self.p.u[i] * self.p.u[i]
                 for k in ti.static(range(d)):
                     self.acc[k] += self.p.x[i][k]
@@ -149,7 +151,7 @@ class ExplicitRK(Integrator):
                 self.acc[2 * d + 5] += self.p.h[i]
             self.kx[s - 1, i] = self.p.v[i]
             self.kv[s - 1, i] = self.p.a[i]
-            if ti.static(self.hydro):
+            if ti.static(self.energy):
                 self.ku[s - 1, i] = self.p.dudt[i]
             sx = ti.Vector.zero(ti.f64, d)  # stage sums in f64 whatever the field precision
             sv = ti.Vector.zero(ti.f64, d)
@@ -159,11 +161,11 @@ class ExplicitRK(Integrator):
                 if c != 0.0:
                     sx += c * self.kx[j, i]
                     sv += c * self.kv[j, i]
-                    if ti.static(self.hydro):
+                    if ti.static(self.energy):
                         su += c * self.ku[j, i]
             self.p.x[i] = ti.cast(self.x0[i] + dt * sx, self.p.real)
             self.p.v[i] = ti.cast(self.kx[0, i] + dt * sv, self.p.real)
-            if ti.static(self.hydro):
+            if ti.static(self.energy):
                 self.p.u[i] = ti.cast(self.u0[i] + dt * su, self.p.real)
 
     @ti.kernel
@@ -174,7 +176,7 @@ class ExplicitRK(Integrator):
             self.p.v[i] = self.kx[0, i]
             self.p.a[i] = self.kv[0, i]
             self.p.h[i] = self.h0[i]
-            if ti.static(self.hydro):
+            if ti.static(self.energy):
                 self.p.u[i] = self.u0[i]
                 self.p.dudt[i] = self.ku[0, i]
 
@@ -208,7 +210,7 @@ class ExplicitRK(Integrator):
             kxl = ti.cast(self.p.v[i], ti.f64)
             kvl = ti.cast(self.p.a[i], ti.f64)
             kul = ti.cast(0.0, ti.f64)
-            if ti.static(self.hydro):
+            if ti.static(self.energy):
                 kul = ti.cast(self.p.dudt[i], ti.f64)
             if write:
                 bl = b[last]
@@ -220,11 +222,11 @@ class ExplicitRK(Integrator):
                     if c != 0.0:
                         yx += c * self.kx[j, i]
                         yv += c * self.kv[j, i]
-                        if ti.static(self.hydro):
+                        if ti.static(self.energy):
                             yu += c * self.ku[j, i]
                 self.p.x[i] = ti.cast(self.x0[i] + dt * yx, self.p.real)
                 self.p.v[i] = ti.cast(self.kx[0, i] + dt * yv, self.p.real)
-                if ti.static(self.hydro):
+                if ti.static(self.energy):
                     self.p.u[i] = ti.cast(self.u0[i] + dt * yu, self.p.real)
             el = e[last]
             ex = el * kxl
@@ -235,13 +237,13 @@ class ExplicitRK(Integrator):
                 if c != 0.0:
                     ex += c * self.kx[j, i]
                     ev += c * self.kv[j, i]
-                    if ti.static(self.hydro):
+                    if ti.static(self.energy):
                         eu += c * self.ku[j, i]
             r = ti.cast(0.0, ti.f64)
             for k in ti.static(range(d)):
                 r = ti.max(r, self._ratio(dt * ex[k], self.x0[i][k], self.p.x[i][k], sx, atol, rtol))
                 r = ti.max(r, self._ratio(dt * ev[k], self.kx[0, i][k], self.p.v[i][k], sv, atol, rtol))
-            if ti.static(self.hydro):
+            if ti.static(self.energy):
                 r = ti.max(r, self._ratio(dt * eu, self.u0[i], self.p.u[i], su, atol, rtol))
             ti.atomic_max(self.acc[16], r)
         return self.acc[16]
