@@ -59,7 +59,7 @@ SCENES = {
                      curves=("kinetic_energy", "thermal_energy", "potential_energy", "total_energy")),
     "orbit": Ladder(("energy_error", "phase_error"), "steps_per_orbit", [100, 200], [100, 200, 400, 800],
                     {"orbits": 2}),
-    "planet": Ladder(("profile_error_smoothed", "rms_speed_over_vesc", "profile_error_interior"), "n",
+    "planet": Ladder(("profile_error_interior", "rms_speed_over_vesc", "profile_error_smoothed"), "n",
                      [300, 500], [600, 1000, 2000], {"t_end": 5.0}, {"leapfrog": [None], "rkf12": [1e-4]}),
     # the 24-hour impacts at the default N = 3008 are made once with `taichi-sph run` and added (--add-runs)
     "benz1986": Ladder(("disk_mass_lunar", "disk_iron_fraction", "escaping_mass_lunar", "disk_impactor_fraction"),

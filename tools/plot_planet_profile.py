@@ -2,8 +2,9 @@
 
 For each N: the ``planet`` scene (build, settle, then ``t_end`` hours with no damping);
 the particles' densities against radius (iron and granite coloured), the hydrostatic
-profile they were placed from, and that profile as an SPH kernel sum sees it
-(taichi_sph/analysis/profile.py: rho_W at each particle's radius and h). The
+profile they were placed from, and that profile as an SPH kernel sum of particles
+placed on it sees it (taichi_sph/analysis/profile.py: rho_W at each particle's
+radius and h; settled particles sit on the profile itself away from the layers). The
 title of each panel gives the scene's profile errors at the end.
 Usage: ``python tools/plot_planet_profile.py [--n 600 2000] [--t-end 5] [--out docs/images/planet_profile.png]``.
 """
@@ -50,10 +51,10 @@ def main(argv=None):
         ax.scatter(r[iron], p["rho"][iron], s=4, c="tab:red", label="SPH, iron")
         ax.scatter(r[~iron], p["rho"][~iron], s=4, c="tab:olive", label="SPH, granite")
         ax.plot(prof["r"], prof["rho"], "k-", lw=1.2, label="hydrostatic profile")
-        ax.plot(r[order], rho_w, "b-", lw=0.8, alpha=0.7, label="profile as the SPH sum sees it")
+        ax.plot(r[order], rho_w, "b-", lw=0.8, alpha=0.7, label="profile as an SPH sum of placed particles sees it")
         err = summary["error"]
-        ax.set_title(f"N = {n}, t = {args.t_end:g} h after settling\nerror: {100 * err['profile_error_smoothed']:.1f}% "
-                     f"(smoothed), {100 * err['profile_error_interior']:.1f}% (raw, interior); "
+        ax.set_title(f"N = {n}, t = {args.t_end:g} h after settling\nerror: {100 * err['profile_error_interior']:.2f}% "
+                     f"(interior), {100 * err['profile_error_smoothed']:.1f}% (against the smoothed profile); "
                      f"rms v = {100 * err['rms_speed_over_vesc']:.2f}% v_esc", fontsize=8)
         ax.set_xlabel("r [R_E]")
         ax.set_ylabel("density [M_E / R_E^3]")
