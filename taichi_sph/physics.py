@@ -62,6 +62,11 @@ class Physics:
             raise ValueError("fixed_energy needs hydro")
         self.box = tuple(float(b) for b in self.box) + (0.0,) * (3 - len(self.box))
 
+    @property
+    def holds_energy(self) -> bool:
+        """A relaxation holds u (du/dt = 0): it is then not a state variable of the integrators."""
+        return self.fixed_energy or self.fixed_temperature is not None
+
     def modules(self) -> list[str]:
         """The physics built, as reported in summary.json."""
         mods = []

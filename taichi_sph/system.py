@@ -41,14 +41,14 @@ class System:
             physics.eos.bind(self.units)
             self.hydro = SPHHydro(self.p, self.grid, self.kernel, physics.eos, physics.viscosity,
                                   eta=eta, h_max=physics.h_max, h_tol=self._h_tol(physics),
-                                  fixed_temperature=physics.fixed_temperature, fixed_energy=physics.fixed_energy)
+                                  fixed_temperature=physics.fixed_temperature, hold_energy=physics.holds_energy)
             self.eta = eta
         if self.gravity_on:
             from .gravity.direct import DirectGravity
 
             self.gravity = DirectGravity(physics.G, softening=physics.gravity, dim=3)
         # u is integrated unless a relaxation holds it (Physics.fixed_temperature / fixed_energy)
-        self.evolve_energy = physics.hydro and not (physics.fixed_energy or physics.fixed_temperature is not None)
+        self.evolve_energy = physics.hydro and not physics.holds_energy
         self.state_fields = ("x", "v", "u") if self.evolve_energy else ("x", "v")
         self.dt_min_field = ti.field(self.p.real, ())
         self.bad_field = ti.field(ti.i32, ())

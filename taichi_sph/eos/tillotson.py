@@ -349,12 +349,7 @@ class Tillotson(EquationOfState):
     def energy_at_temperature(self, rho, T, mat):
         """u = u_cold(rho) + C_V T (internal units; T in kelvin), the inverse of :meth:`temperature`
         for T > 0 (NaN if ``mat`` unknown)."""
-        s = self.slot(mat)
-        sc = ti.max(s, 0)
-        u = self._u_cold(rho, sc) + self.par[sc, _CV] * T
-        if s < 0:
-            u = ti.math.nan
-        return u
+        return self.cold_energy(rho, mat) + self.par[ti.max(self.slot(mat), 0), _CV] * T
 
     # ------------------------------------------------------------------ host kernel
     @ti.kernel

@@ -38,14 +38,14 @@ class SPHHydro:
     ``grid`` is the run's :class:`~taichi_sph.neighbours.NeighbourSearch`, ``kernel`` a
     :class:`~taichi_sph.kernels.Kernel`, ``eos`` an EOS with ``pressure_soundspeed``,
     ``viscosity`` a :class:`Viscosity` or None, ``h_max`` the smoothing-length cap.
-    ``fixed_temperature`` (K) / ``fixed_energy``: relaxation only (see :class:`~taichi_sph.physics.Physics`).
+    ``fixed_temperature`` (K) / ``hold_energy``: relaxation only (see :class:`~taichi_sph.physics.Physics`).
     """
 
     FIELDS = ("x", "v", "a", "m", "h", "u", "dudt", "rho", "P", "cs", "omega", "divv", "curlv",
               "vsig", "n_ngb", "balsara", "h_done")
 
     def __init__(self, particles, grid, kernel, eos, viscosity, eta, h_max, h_tol=1e-4, max_iter=60,
-                 fixed_temperature=None, fixed_energy=False):
+                 fixed_temperature=None, hold_energy=False):
         self.p = particles.require(*self.FIELDS)
         self.grid = grid
         self.kernel = kernel
@@ -64,7 +64,7 @@ class SPHHydro:
         self.max_iter = max_iter
         self.set_u_from_temperature = fixed_temperature is not None  # compile-time switches
         self.fixed_temperature = float(fixed_temperature or 0.0)
-        self.hold_energy = fixed_energy or self.set_u_from_temperature  # du/dt = 0
+        self.hold_energy = hold_energy  # du/dt = 0
         self.newton_iterations = NEWTON_ITERATIONS  # read when the kernels compile (0: bisect once bracketed)
         self.support = kernel.support
         self.levels = grid.levels
