@@ -35,7 +35,7 @@ PARAMETERS = [
     Param("t_end", 0.8, "end time in units of sqrt(R^3/(G M)) (the literature plots go to 3)", low=0.0, high=3.0),
     Param("u0", 0.05, "initial specific internal energy in G M / R", low=0.0, high=10.0),
     *gas_dynamics(dim_note="3"),
-    *numerics(n_snapshots=8),
+    *numerics(n_snapshots=8, gravity=True),
 ]
 
 G = 1.0

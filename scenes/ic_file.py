@@ -25,7 +25,7 @@ PARAMETERS = [
     Param("t_end", 1.0, "simulated time", unit="h", low=0.0, high=1000.0),
     Param("low_density", "tension", "Tillotson low-density treatment", choices=("tension", "floor", "cut"), kind=str),
     Param("h_max", 0.5, "smoothing-length cap", unit="R_earth", low=0.01, high=100.0),
-    *numerics(n_snapshots=10),
+    *numerics(n_snapshots=10, gravity=True),
 ]
 
 

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 import taichi_sph
-from taichi_sph.params import INTEGRATOR_CHOICES, Param
+from taichi_sph.params import INTEGRATOR_CHOICES, Param, gravity_precision
 
 DESCRIPTION = "two point masses on a Kepler orbit (gravity only) against the analytic orbit"
 
@@ -31,6 +31,8 @@ PARAMETERS = [
     Param("atol", 1e-9, "absolute tolerance (in units of the system's size / velocity scale)", low=0.0,
           high=1e30),
     Param("n_snapshots", 10, "snapshots written after the initial one", low=1, high=10000, kind=int),
+    # f64: the integrator checks reach 1e-11 in energy, where f32 pair forces would dominate (N = 2 costs nothing)
+    gravity_precision("f64"),
 ]
 
 G = 1.0
@@ -62,6 +64,7 @@ def setup(p):
     softening = 1e-4 * rp
     physics = taichi_sph.Physics(dim=3, hydro=False, gravity="cubic_spline", G=G, viscosity=None,
                                  integrator=p["integrator"], rtol=p["rtol"], atol=p["atol"], accel_factor=1e6,
+                                 gravity_precision=p["gravity_precision"],
                                  dt_max=period / p["steps_per_orbit"])
     energy0 = 0.5 * (m1 * vp**2 * (m2 / (m1 + m2)) ** 2 + m2 * vp**2 * (m1 / (m1 + m2)) ** 2) - G * m1 * m2 / rp
     ang0 = m1 * m2 / (m1 + m2) * rp * vp

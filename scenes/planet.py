@@ -33,7 +33,7 @@ PARAMETERS = [
           low=1.0, high=1e9),
     Param("n", 2000, "number of particles", low=100, high=2_000_000, kind=int),
     Param("t_end", 5.0, "time evolved after settling", unit="h", low=0.0, high=1000.0),
-    *numerics(n_snapshots=5),
+    *numerics(n_snapshots=5, gravity=True),
 ]
 
 

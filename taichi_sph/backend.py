@@ -13,6 +13,11 @@ from pathlib import Path
 import taichi as ti
 
 ARCHES = ("cpu", "cuda", "auto")
+
+
+class BackendUnavailable(ValueError):
+    """The requested architecture is not available on this machine."""
+
 PRECISIONS = ("f64", "f32")
 
 
@@ -62,6 +67,9 @@ def init(arch: str | None = None, precision: str | None = None) -> Backend:
         raise ValueError(f"arch={arch!r}: allowed values are {', '.join(ARCHES)}")
     if precision not in PRECISIONS:
         raise ValueError(f"precision={precision!r}: allowed values are {', '.join(PRECISIONS)}")
+    if arch == "cuda" and not _cuda_driver_present():
+        raise BackendUnavailable("--arch cuda: no CUDA driver (libcuda) on this machine; use --arch auto to fall "
+                                 "back to the CPU")
     ti_arch = {"cpu": ti.cpu, "cuda": ti.cuda, "auto": ti.gpu}[arch]
     real = ti.f64 if precision == "f64" else ti.f32
     cache = cache_dir() / "kernels"
@@ -76,8 +84,16 @@ def init(arch: str | None = None, precision: str | None = None) -> Backend:
         random_seed=0,
     )
     actual = "cuda" if ti.lang.impl.current_cfg().arch == ti.cuda else "cpu"
+    if arch == "cuda" and actual != "cuda":  # Taichi falls back to the CPU silently
+        raise BackendUnavailable("--arch cuda: no usable CUDA device here (use --arch auto to fall back to the CPU)")
     _current = Backend(actual, precision)
     return _current
+
+
+def _cuda_driver_present() -> bool:
+    import ctypes.util
+
+    return ctypes.util.find_library("cuda") is not None
 
 
 def current() -> Backend:

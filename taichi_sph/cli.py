@@ -17,6 +17,7 @@ checkpoint at the next step boundary and exits 130 (SIGTERM: 143).
 """
 import argparse
 import json
+import math
 import shlex
 import sys
 from pathlib import Path
@@ -45,21 +46,39 @@ def _positive_int(text):
     return v
 
 
-def _positive_float(text):
+def _float_arg(text, ok, rule):
     try:
-        v = float(text)
+        v = float(text) if text not in ("", None) else 0.0
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not v > 0 or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a positive number")
+    if not ok(v):
+        raise argparse.ArgumentTypeError(f"{text!r}: {rule}")
     return v
+
+
+def _positive_float(text):
+    return _float_arg(text, lambda v: 0 < v < math.inf, "must be a positive number")
 
 
 def _nonneg_float(text):
-    v = float(text) if text not in ("", None) else 0.0
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be >= 0")
-    return v
+    return _float_arg(text, lambda v: 0 <= v < math.inf, "must be a finite number >= 0")
+
+
+def _fraction(text):
+    return _float_arg(text, lambda v: 0 <= v < 1, "allowed range is [0, 1)")
+
+
+def _out_dir(text):
+    if not text.strip():
+        raise argparse.ArgumentTypeError("an empty folder name would write into the current directory")
+    return Path(text)
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors on one line with a pointer to --help (exit code 2)."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _command_name(argv) -> str | None:
@@ -71,8 +90,8 @@ def _command_name(argv) -> str | None:
 
 
 def _parser(with_sweep: bool = False) -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="taichi-sph", description="SPH for planetary giant impacts (Benz 1986) on Taichi.")
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap = _Parser(prog="taichi-sph", description="SPH for planetary giant impacts (Benz 1986) on Taichi.")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sub.add_parser("scenes", help="list the scenes with one-line descriptions")
     run = sub.add_parser("run", help="run a scene",
                          description="Run a scene and write snapshots, summary.json, run.json, log.txt and "
@@ -126,7 +145,7 @@ def add_run_arguments(ap: argparse.ArgumentParser, with_scene: bool) -> None:
         ap.add_argument("scene", help="scene name (see `taichi-sph scenes`) or path to a scene file")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                     help="set a scene parameter; values may carry units, e.g. t_end=24h v_imp=9.3km/s")
-    ap.add_argument("--out", type=Path, default=None, help="output folder (default runs/SCENE)")
+    ap.add_argument("--out", type=_out_dir, default=None, help="output folder (default runs/SCENE)")
     ap.add_argument("--arch", choices=("cpu", "cuda", "auto"), default=None, help="Taichi backend (default cpu)")
     ap.add_argument("--precision", choices=("f64", "f32"), default=None, help="floating point (default f64)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -137,6 +156,11 @@ def add_run_arguments(ap: argparse.ArgumentParser, with_scene: bool) -> None:
                          "0: off)")
     ap.add_argument("--resume", action="store_true",
                     help="continue the run in OUT from its newest valid checkpoint (same scene and --set values)")
+    ap.add_argument("--dt-floor", type=_fraction, default=None, metavar="FRACTION",
+                    help="stop the run (time-step collapse) when a step falls below FRACTION of the first step "
+                         "(default 1e-4; 0: off)")
+    ap.add_argument("--overwrite", action="store_true",
+                    help="start afresh in an OUT that holds an earlier run (its checkpoints are removed)")
     ap.add_argument("--log-every", type=_positive_int, default=100, metavar="STEPS",
                     help="a progress line in OUT/log.txt every STEPS steps (default 100) ...")
     ap.add_argument("--log-wall", type=_positive_float, default=10.0, metavar="SECONDS",
@@ -230,27 +254,35 @@ def run_scene(scene_ref, args, prog=None, command=None) -> int:
             return _bad_input(msg)
     from . import backend
     from .hydro.sph import HRunaway
-    from .simulation import ResumeError, RunDirLocked, RunInterrupted, Simulation
+    from .simulation import ResumeError, RunDirError, RunDirLocked, RunInterrupted, Simulation
     from .system import RunFailure
 
-    backend.init(args.arch, args.precision)
+    try:
+        backend.init(args.arch, args.precision)
+    except backend.BackendUnavailable as exc:
+        return _bad_input(str(exc))
     try:
         setup = scene.setup(params)
     except ValueError as exc:
         return _bad_input(str(exc))
-    sim = Simulation(setup, name=scene.name, parameters=params, progress=not args.quiet)
+    try:
+        sim = Simulation(setup, name=scene.name, parameters=params, progress=not args.quiet)
+    except ValueError as exc:  # unusable initial particles (check_particles)
+        return _bad_input(str(exc))
     resume_cmd = _resume_command(prog, args, out)
     try:
         summary = sim.run(out=out, checkpoint_every=args.checkpoint_every,
-                          checkpoint_wall=args.checkpoint_wall or None, resume=args.resume,
+                          checkpoint_wall=args.checkpoint_wall or None, resume=args.resume, overwrite=args.overwrite,
+                          **({} if args.dt_floor is None else {"dt_floor": args.dt_floor}),
                           log_every=args.log_every, log_wall=args.log_wall,
                           command=list(command or sys.argv), resume_command=resume_cmd)
-    except (ResumeError, RunDirLocked) as exc:
+    except (ResumeError, RunDirError, RunDirLocked) as exc:
         return _bad_input(str(exc))
-    except (RunFailure, HRunaway) as exc:
-        print(f"taichi-sph: run failed: {exc}\nlast good snapshot kept in {out}"
-              f"{' (' + sim.snapshots[-1] + ')' if sim.snapshots else ''}; details in {out / 'failure.json'}",
-              file=sys.stderr)
+    except Exception as exc:  # RunFailure (NaN, dt collapse, h runaway) or any other error inside the run
+        what = str(exc) if isinstance(exc, (RunFailure, HRunaway)) else f"{type(exc).__name__}: {exc}"
+        kept = (f"last good snapshot kept: {out / sim.snapshots[-1]}" if sim.snapshots
+                else "no snapshot was written")
+        print(f"taichi-sph: run failed: {what}\n{kept}; details in {out / 'failure.json'}", file=sys.stderr)
         return EXIT_RUN_FAILED
     except RunInterrupted as exc:
         import signal
@@ -413,7 +445,7 @@ def main(argv=None) -> int:
 
 def scene_main(path) -> None:
     """Entry point of a scene file run as a script: ``python scenes/sod.py --set n=800``."""
-    ap = argparse.ArgumentParser(prog=Path(path).name, description=load_scene(path).description)
+    ap = _Parser(prog=Path(path).name, description=load_scene(path).description)
     add_run_arguments(ap, with_scene=False)
     sys.exit(run_scene(path, ap.parse_args(), prog=["python", str(path)]))
 

@@ -52,10 +52,10 @@ class Param:
             else:
                 out = parse_quantity(value, self.unit)
                 if self.kind is int:
-                    if out != int(out):
-                        raise ValueError("not an integer")
+                    if not math.isfinite(out) or out != int(out):
+                        raise ValueError("not a finite integer")
                     out = int(out)
-        except (ValueError, KeyError) as exc:
+        except (ValueError, KeyError, OverflowError) as exc:
             raise ParameterError(f"parameter {self.name}={value!r}: {exc}; allowed: {self.allowed()}") from None
         if self.choices and out not in self.choices:
             raise ParameterError(f"parameter {self.name}={value!r}: allowed values are {self.allowed()}")
@@ -69,11 +69,21 @@ class Param:
 
 #: The time integrators (taichi_sph.integrators.INTEGRATORS; listed here so that scenes need not import Taichi).
 INTEGRATOR_CHOICES = ("leapfrog", "rkf12", "rkf45", "pc", "auto")
+#: Pair arithmetic of the direct-sum gravity (taichi_sph.gravity.direct.PRECISIONS).
+GRAVITY_PRECISIONS = ("mixed", "f64")
 
 
-#: Parameters every hydro scene accepts (numerics switches shared by all scenes).
-def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10):
+def gravity_precision(default="mixed"):
+    """The parameter of every scene with self-gravity."""
+    return Param("gravity_precision", default, "gravity pair arithmetic: mixed (f32 pairs, f64 sums) or f64",
+                 choices=GRAVITY_PRECISIONS, kind=str)
+
+
+#: Parameters every hydro scene accepts (numerics switches shared by all scenes); ``gravity=True``
+#: adds :func:`gravity_precision`.
+def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravity=False):
     return [
+        *([gravity_precision()] if gravity else []),
         Param("integrator", integrator, "time integrator", choices=INTEGRATOR_CHOICES, kind=str),
         Param("kernel", kernel, "SPH kernel", choices=("cubic_spline", "wendland_c2", "exponential"), kind=str),
         Param("n_snapshots", n_snapshots, "snapshots written after the initial one", low=1, high=10000, kind=int),
@@ -100,8 +110,12 @@ def viscosity(p: dict):
 
 
 def integration(p: dict) -> dict:
-    """The Physics keywords of the time integration, from parameters made by :func:`numerics`."""
-    return {"integrator": p["integrator"], "rtol": p["rtol"], "atol": p["atol"]}
+    """The Physics keywords of the numerics (integrator, tolerances, gravity precision where the
+    scene has it), from parameters made by :func:`numerics`."""
+    out = {"integrator": p["integrator"], "rtol": p["rtol"], "atol": p["atol"]}
+    if "gravity_precision" in p:
+        out["gravity_precision"] = p["gravity_precision"]
+    return out
 
 
 def resolve(params: list[Param], overrides: dict) -> dict:
@@ -123,5 +137,8 @@ def parse_assignments(items) -> dict:
         if "=" not in item:
             raise ParameterError(f"--set {item!r}: expected key=value")
         key, value = item.split("=", 1)
-        out[key.strip()] = value.strip()
+        key = key.strip()
+        if key in out:
+            raise ParameterError(f"--set {key}: given twice ({out[key]!r} and {value.strip()!r}); give it once")
+        out[key] = value.strip()
     return out

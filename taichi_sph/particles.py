@@ -39,6 +39,7 @@ FIELD_SPECS = {
         FieldSpec("dudt", doc="rate of change of u"),
         FieldSpec("rho", doc="SPH density"),
         FieldSpec("P", doc="pressure"),
+        FieldSpec("pterm", doc="P / (Omega rho^2), the pressure term of the momentum equation"),
         FieldSpec("cs", doc="sound speed"),
         FieldSpec("omega", doc="grad-h correction factor Omega (Price 2012 eq. 12)"),
         FieldSpec("divv", doc="velocity divergence"),
@@ -123,3 +124,62 @@ class ParticleStore:
 
     def export(self, names=None) -> dict[str, np.ndarray]:
         return {k: self.get(k) for k in (names or self.fields)}
+
+
+#: Checks of initial-condition arrays: field -> (test on finite values, what the field must be).
+_VALUE_RULES = {
+    "m": (lambda a: a > 0, "> 0"),
+    "h": (lambda a: a > 0, "> 0"),
+    "u": (lambda a: a >= 0, ">= 0"),
+}
+_FLOAT_FIELDS = ("x", "v", "m", "h", "u")
+_INTEGER_FIELDS = ("id", "mat", "origin")
+
+
+def check_particles(arrays: dict, dim: int, where: str = "initial conditions", names: dict | None = None) -> None:
+    """Raise ``ValueError`` (one line) unless the initial particle arrays are usable.
+
+    Every array has one row per particle; ``x`` and ``v`` have ``dim`` columns;
+    x, v, m, h, u are finite numbers with m > 0, h > 0, u >= 0; id, mat, origin
+    are integers. The message names the field (``names`` maps field names to the
+    file's dataset names), the first bad particle (index and ID) and its value.
+    """
+    names = names or {}
+    label = lambda k: names.get(k, k)  # noqa: E731
+    if "x" not in arrays or "m" not in arrays:
+        raise ValueError(f"{where}: positions (x) and masses (m) are required")
+    x = np.asarray(arrays["x"])
+    n = x.shape[0] if x.ndim else 0
+    if n == 0:
+        raise ValueError(f"{where}: no particles")
+    ids = arrays.get("id")
+
+    def who(i):
+        return f"particle {i}" + (f" (ID {int(np.asarray(ids)[i])})" if ids is not None else "")
+
+    for k, a in arrays.items():
+        a = np.asarray(a)
+        if a.ndim == 0 or a.shape[0] != n:
+            raise ValueError(f"{where}: {label(k)} has {a.shape[0] if a.ndim else 0} rows, "
+                             f"{label('x')} has {n}: every array needs one row per particle")
+        if k in ("x", "v"):
+            cols = a.shape[1] if a.ndim == 2 else (1 if a.ndim == 1 else -1)
+            if cols != dim or (a.ndim == 1 and dim != 1):
+                raise ValueError(f"{where}: {label(k)} has shape {a.shape}: expected ({n}, {dim})")
+        if k in _FLOAT_FIELDS:
+            if a.dtype.kind not in "fiu":
+                raise ValueError(f"{where}: {label(k)} is of type {a.dtype}: expected numbers")
+            flat = a.reshape(n, -1).astype(np.float64)
+            bad = ~np.isfinite(flat).all(axis=1)
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise ValueError(f"{where}: {label(k)} of {who(i)} is {flat[i].tolist()}: must be finite")
+            if k in _VALUE_RULES:
+                test, rule = _VALUE_RULES[k]
+                bad = ~test(flat[:, 0])
+                if bad.any():
+                    i = int(np.argmax(bad))
+                    raise ValueError(f"{where}: {label(k)} of {who(i)} is {flat[i, 0]:.6g}: must be {rule}")
+        if k in _INTEGER_FIELDS and a.dtype.kind not in "iu":
+            if a.dtype.kind != "f" or not np.all(np.isfinite(a)) or not np.all(a == np.round(a)):
+                raise ValueError(f"{where}: {label(k)} must hold integers (got {a.dtype})")

@@ -67,13 +67,14 @@ from .io.checkpoint import (
     remove_temporaries,
     write_checkpoint,
 )
+from .particles import check_particles
 from .scene import Setup, load_scene
 from .system import RunFailure, System
 from .units import DIMENSIONLESS
 
 __version__ = "0.1.0"
 
-__all__ = ["Simulation", "RunFailure", "RunInterrupted", "ResumeError", "RunDirLocked"]
+__all__ = ["Simulation", "RunFailure", "RunInterrupted", "ResumeError", "RunDirError", "RunDirLocked"]
 
 #: Internal field name -> SWIFT snapshot dataset name.
 SNAPSHOT_NAMES = {
@@ -153,8 +154,22 @@ class RunInterrupted(KeyboardInterrupt):
         super().__init__(f"interrupted by {name} at step {step}, t={t:.6g}; {where}")
 
 
+#: Default time-step floor, as a fraction of the run's first step (see :meth:`Simulation.run`).
+DT_FLOOR = 1e-4
+
+
 class ResumeError(ValueError):
-    """A checkpoint does not belong to this run (scene, parameters, precision, particle layout)."""
+    """A checkpoint does not belong to this run (scene, parameters, precision, particle layout),
+    or a resume found checkpoints but none of them valid."""
+
+
+class RunDirError(ValueError):
+    """The output folder cannot take this run: not a folder, or an earlier run's outputs are there
+    (neither resume nor overwrite was asked for)."""
+
+
+#: Files and folders that mark an earlier run in an output folder.
+RUN_MARKERS = ("run.json", "summary.json", "log.txt", "failure.json", "checkpoints")
 
 
 def _normalise(obj):
@@ -259,6 +274,7 @@ class Simulation:
         self.progress = progress
         physics = setup.physics
         arrays = dict(setup.particles)
+        check_particles(arrays, physics.dim, where=f"scene {name}")
         n = len(arrays["m"])
         arrays.setdefault("id", np.arange(n))
         extra = [k for k in ("u", "mat", "origin") if k in arrays]
@@ -276,6 +292,7 @@ class Simulation:
         self.next_output = 1  # index of the next snapshot in the output schedule
         self.wall_used = 0.0  # wall-clock seconds of earlier sessions (restored from a checkpoint)
         self.dt_min_seen = math.inf
+        self.dt_first = None  # the first step of the run: the time-step floor is a fraction of it
         self.restarts = 0
         self.last_checkpoint: Path | None = None
         self._last_ckpt_step = -1
@@ -360,6 +377,7 @@ class Simulation:
             "snapshots": self.snapshots,
             "wall_time_s": self._wall_now(),
             "dt_min_seen": self.dt_min_seen if math.isfinite(self.dt_min_seen) else None,
+            "dt_first": self.dt_first,
             "restarts": self.restarts,
             "written": _now_iso(),
             "version": __version__,
@@ -434,6 +452,7 @@ class Simulation:
         self.snapshots = list(meta["snapshots"])
         self.wall_used = float(meta["wall_time_s"])
         self.dt_min_seen = math.inf if meta.get("dt_min_seen") is None else float(meta["dt_min_seen"])
+        self.dt_first = meta.get("dt_first")
         self.restarts = int(meta.get("restarts", 0)) + 1
         self._last_ckpt_step = self.steps
         self.last_checkpoint = ckpt.path
@@ -462,12 +481,26 @@ class Simulation:
         else:
             self._pending.append(message)
 
-    def _prepare_out(self, resume, t_end, n_out, command, checkpoint_every, checkpoint_wall):
+    def _prepare_out(self, resume, overwrite, t_end, n_out, command, checkpoint_every, checkpoint_wall):
         """Lock the folder, clean temporaries, restore a checkpoint (resume), write run.json, open log.txt."""
         from .io.snapshot import list_snapshots
 
         out = self.out
-        out.mkdir(parents=True, exist_ok=True)
+        if out.exists() and not out.is_dir():
+            raise RunDirError(f"--out {out}: exists and is not a folder")
+        if not resume and not overwrite and out.is_dir():
+            earlier = sorted(p.name for p in out.iterdir() if p.name in RUN_MARKERS or p.name.startswith("snapshot_"))
+            if earlier:
+                raise RunDirError(f"--out {out}: holds an earlier run ({', '.join(earlier[:4])}"
+                                  f"{', ...' if len(earlier) > 4 else ''}); continue it with --resume, "
+                                  "replace it with --overwrite, or choose another folder")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            probe = out / ".taichi-sph-write-test"
+            probe.touch()
+            probe.unlink()
+        except OSError as exc:
+            raise RunDirError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
         self._lock = lock_run_dir(out)
         try:
             stale = remove_temporaries(out)
@@ -476,12 +509,15 @@ class Simulation:
             ckpt = None
             if resume:
                 ckpt, skipped = latest_checkpoint(out)
+                if ckpt is None and skipped:
+                    raise ResumeError(f"--resume: no valid checkpoint in {out}: " + "; ".join(
+                        f"{path.name}: {reason}" for path, reason in skipped))
                 for path, reason in skipped:
                     msg = f"skipping invalid checkpoint {path.name}: {reason}"
                     print(f"taichi-sph: {msg}", file=sys.stderr)
                     self._pending.append(msg)
                 if ckpt is None:
-                    self._pending.append("resume: no valid checkpoint, starting from the beginning")
+                    self._pending.append("resume: no checkpoint, starting from the beginning")
                 else:
                     self.load_checkpoint(ckpt, t_end, n_out)
                     for path, _ in skipped:  # invalid files of later steps: not to be chosen again
@@ -551,7 +587,10 @@ class Simulation:
         """``failure.json``: the message, where it happened, the particle and its whole state."""
         if self.out is None:
             return
+        import traceback
+
         data = {"status": "failed", "error": type(exc).__name__, "message": str(exc), "scene": self.name,
+                "traceback": traceback.format_exception(exc)[-6:],
                 "step": self.steps, "time": self.t, "dt_next": getattr(self.integrator, "dt_next", None),
                 "last_snapshot": self.snapshots[-1] if self.snapshots else None,
                 "last_checkpoint": self.last_checkpoint.name if self.last_checkpoint else None,
@@ -601,13 +640,20 @@ class Simulation:
 
     # ------------------------------------------------------------------- run
     def run(self, out=None, t_end=None, *, checkpoint_every=None, checkpoint_wall=None, resume=False,
-            log_every=100, log_wall=10.0, command=None, resume_command=None) -> dict:
+            overwrite=False, dt_floor=DT_FLOOR, log_every=100, log_wall=10.0, command=None,
+            resume_command=None) -> dict:
         """Integrate to ``t_end`` (default: the scene's), writing outputs to ``out`` if given.
 
         ``checkpoint_every``: write a checkpoint every that many steps; ``checkpoint_wall``:
         every that many wall-clock seconds (both at step boundaries, both optional).
         ``resume``: continue from the newest valid checkpoint in ``out`` (none: start
-        from the beginning). ``log_every``/``log_wall``: a progress line in
+        from the beginning; checkpoints that are all invalid: :class:`ResumeError`).
+        ``overwrite``: start afresh in a folder that holds an earlier run (its checkpoints and
+        extra snapshots are removed); without it, and without ``resume``, such a folder is
+        refused (:class:`RunDirError`). ``dt_floor``: a step below this fraction of the run's
+        first step (or below ``Physics.dt_min``) is a time-step collapse and stops the run
+        (:class:`RunFailure` naming the limiting particle); 0 turns the relative floor off.
+        ``log_every``/``log_wall``: a progress line in
         ``out/log.txt`` every that many steps or seconds. ``command``: the command
         line recorded in run.json (default ``sys.argv``); ``resume_command``: what
         the interruption message tells to run. Raises :class:`RunFailure` (after
@@ -622,13 +668,16 @@ class Simulation:
             raise ValueError("resume=True needs the output folder (out=...)")
         if checkpoint_every is not None and int(checkpoint_every) < 1:
             raise ValueError(f"checkpoint_every={checkpoint_every}: must be at least 1")
-        if checkpoint_wall is not None and not checkpoint_wall > 0:
-            raise ValueError(f"checkpoint_wall={checkpoint_wall}: must be positive")
+        if checkpoint_wall is not None and not (0 < checkpoint_wall < math.inf):
+            raise ValueError(f"checkpoint_wall={checkpoint_wall}: must be positive and finite")
+        if not 0 <= dt_floor < 1:
+            raise ValueError(f"dt_floor={dt_floor}: allowed range is [0, 1)")
+        self._dt_floor = float(dt_floor)
         self._stop_signal = None
         self._last_ckpt_step, self.last_checkpoint = -1, None  # load_checkpoint() sets them on a resume
         resumed = None
         if self.out:
-            resumed = self._prepare_out(resume, t_end, n_out, command, checkpoint_every, checkpoint_wall)
+            resumed = self._prepare_out(resume, overwrite, t_end, n_out, command, checkpoint_every, checkpoint_wall)
         self._session_wall0 = time.perf_counter()
         self._last_ckpt_wall = self._session_wall0
         self._log_step, self._log_wall = self.steps, self._session_wall0
@@ -640,6 +689,7 @@ class Simulation:
             if resumed is None:
                 self.dt_min_seen, self.restarts = math.inf, 0
                 self.integrator.start()
+                self.dt_first = getattr(self.integrator, "dt_next", None)
                 self.system.check_finite()
                 self._record()
                 self.next_output = 1
@@ -687,8 +737,8 @@ class Simulation:
                 if isinstance(exc, RunInterrupted) and exc.checkpoint:
                     self._event(f"resume with: {hint}")
             raise
-        except (RunFailure, RuntimeError) as exc:
-            status, failure = "failed", str(exc)
+        except Exception as exc:  # any error inside the run is a failed run, never a completed one
+            status, failure = "failed", f"{type(exc).__name__}: {exc}"
             self._write_failure(exc)
             raise
         finally:
@@ -734,6 +784,8 @@ class Simulation:
 
     def _check_timestep(self):
         floor = self.system.physics.dt_min
+        if self._dt_floor and self.dt_first:
+            floor = max(floor, self._dt_floor * self.dt_first)
         if floor > 0 and self.integrator.dt_next < floor:
             info = self.system.limiting_particle()
             exc = RunFailure(f"time step {self.integrator.dt_next:.3e} fell below the floor dt_min={floor:.3e} "
@@ -769,6 +821,7 @@ class Simulation:
             "precision": self.backend.precision,
             "units": self.setup.units.name,
             "modules": physics.modules(),
+            "gravity_precision": physics.gravity_precision if physics.gravity else None,
             "counters": self.integrator.counters(),
             "dt_min": dt_min_seen if math.isfinite(dt_min_seen) else None,
             "conservation": relative_change(self.history[0], self.history[-1], peaks, periodic=any(physics.box))

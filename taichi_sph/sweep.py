@@ -345,8 +345,7 @@ def run_command(task: dict, resume: bool) -> list[str]:
         cmd += ["--arch", task["arch"]]
     if task.get("precision"):
         cmd += ["--precision", task["precision"]]
-    if resume:
-        cmd.append("--resume")
+    cmd.append("--resume" if resume else "--overwrite")  # the folder is the sweep's own
     return cmd
 
 

@@ -30,6 +30,19 @@ def _f64() -> bool:
     return backend.current().precision == "f64"
 
 
+MODES = ("mixed", "f64")
+
+
+def _tol(mode) -> float:
+    """Max relative force/potential error allowed against the float64 reference.
+
+    f64 pair arithmetic in an f64 run: round-off (measured ~1e-14). f32 pair arithmetic (mixed mode,
+    or any f32 run): measured max 1.3e-6 on the 400-particle set below (coincident and 1e-9-apart pairs
+    included), so 5e-6.
+    """
+    return 1e-10 if (mode == "f64" and _f64()) else 5e-6
+
+
 def _fields(n_cap, dim=3):
     real = backend.current().real
     return (
@@ -207,8 +220,9 @@ def test_numpy_reference_equals_naive_loop(softening):
     np.testing.assert_allclose(pot, pot0, rtol=1e-12)
 
 
+@pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("softening", SOFTENINGS)
-def test_direct_gravity_matches_brute_force(softening):
+def test_direct_gravity_matches_brute_force(softening, mode):
     n, cap, G = 400, 409, 2.5
     x, m, h = _random_set(n)
     X, M, H, A, P = _fields(cap)
@@ -217,12 +231,12 @@ def test_direct_gravity_matches_brute_force(softening):
     _load(H, h, cap)
     A.fill(0.25)  # accumulate ADDS
     P.fill(123.0)  # potential is WRITTEN
-    grav = DirectGravity(G, softening=softening)
+    grav = DirectGravity(G, softening=softening, precision=mode)
     grav.accumulate(X, M, H, A, P, n)
     acc_ref, pot_ref = direct_sum_numpy(x, m, h, G, softening)
     acc = A.to_numpy().astype(np.float64)
     pot = P.to_numpy().astype(np.float64)
-    tol = 1e-10 if _f64() else 2e-5
+    tol = _tol(mode)
     scale = np.linalg.norm(acc_ref, axis=1)
     err = np.linalg.norm(acc[:n] - 0.25 - acc_ref, axis=1)
     assert np.max(err / scale) < tol
@@ -232,14 +246,16 @@ def test_direct_gravity_matches_brute_force(softening):
     # acceleration-only path gives the same acceleration
     A.fill(0.0)
     grav.accumulate(X, M, H, A, None, n)
-    np.testing.assert_allclose(A.to_numpy()[:n], acc[:n] - 0.25, rtol=0, atol=(1e-14 if _f64() else 1e-5) * scale.max())
+    np.testing.assert_allclose(A.to_numpy()[:n], acc[:n] - 0.25, rtol=0, atol=(1e-14 if (mode == "f64" and _f64()) else tol) * scale.max())
     assert potential_energy(M, P, n) == pytest.approx(0.5 * np.sum(m * pot_ref), rel=tol)
     assert grav.potential_energy(M, P, n) == potential_energy(M, P, n)
 
 
+@pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("softening", SOFTENINGS)
-def test_momentum_conservation(softening):
-    """Symmetrised h_ij makes pair forces antisymmetric: sum_i m_i a_i = 0 to round-off."""
+def test_momentum_conservation(softening, mode):
+    """Symmetrised h_ij makes pair forces antisymmetric: sum_i m_i a_i = 0 to round-off (f64 mode);
+    in mixed mode the net float32 error is removed (measured 2e-9 without the correction)."""
     n = 500
     x, m, h = _random_set(n, seed=11)
     X, M, H, A, P = _fields(n)
@@ -247,7 +263,7 @@ def test_momentum_conservation(softening):
     _load(M, m, n)
     _load(H, h, n)
     A.fill(0.0)
-    DirectGravity(1.0, softening=softening).accumulate(X, M, H, A, P, n)
+    DirectGravity(1.0, softening=softening, precision=mode).accumulate(X, M, H, A, P, n)
     a = A.to_numpy().astype(np.float64)
     total = np.abs((m[:, None] * a).sum(axis=0))
     scale = (m * np.linalg.norm(a, axis=1)).sum()
@@ -266,7 +282,7 @@ def test_two_dimensional_positions():
     _load(M, m, n)
     _load(H, h, n)
     A.fill(0.0)
-    DirectGravity(1.0, "cubic_spline", dim=2).accumulate(X, M, H, A, P, n)
+    DirectGravity(1.0, "cubic_spline", dim=2, precision="f64").accumulate(X, M, H, A, P, n)
     acc_ref, pot_ref = direct_sum_numpy(x, m, h, 1.0, "cubic_spline")
     tol = 1e-10 if _f64() else 2e-5
     np.testing.assert_allclose(A.to_numpy(), acc_ref, rtol=tol, atol=tol * np.abs(acc_ref).max())
@@ -286,8 +302,9 @@ def test_rejects_n_beyond_fields():
 # --------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("softening", SOFTENINGS)
-def test_large_separation_is_newtonian(softening):
+def test_large_separation_is_newtonian(softening, mode):
     """Beyond the kernel (r >= 2h spline; e^-r/h negligible) the field is G m / r^2, phi = -G m / r."""
     G, h = 3.0, 0.1
     r = np.array([0.0, 5.0, 10.0, 37.0])  # particle 0 at the origin, the others on the x axis
@@ -298,10 +315,10 @@ def test_large_separation_is_newtonian(softening):
     _load(M, m, n)
     _load(H, np.full(n, h), n)
     A.fill(0.0)
-    DirectGravity(G, softening=softening).accumulate(X, M, H, A, P, n)
+    DirectGravity(G, softening=softening, precision=mode).accumulate(X, M, H, A, P, n)
     a = A.to_numpy().astype(np.float64)
     p = P.to_numpy().astype(np.float64)
-    rtol = 1e-12 if _f64() else 1e-6
+    rtol = 1e-12 if (mode == "f64" and _f64()) else 1e-6
     # the heavy particle dominates the test particles' field; subtract their mutual pulls exactly
     for k in (1, 2, 3):
         newton = -G * m[0] / r[k] ** 2 - sum(G * m[j] * np.sign(r[k] - r[j]) / (r[k] - r[j]) ** 2 for j in (1, 2, 3) if j != k)
@@ -336,3 +353,104 @@ def test_uniform_sphere_potential_energy(softening):
     sel = (rr > 0.2 * R) & (rr < 0.9 * R)
     radial = -(a[sel] * x[sel]).sum(axis=1) / rr[sel]
     assert np.median(radial / (G * enclosed[sel] / rr[sel] ** 2)) == pytest.approx(1.0, abs=0.02)
+
+
+# --------------------------------------------------------------------------
+# Mixed precision, spatial order, target subsets
+# --------------------------------------------------------------------------
+
+
+def _two_bodies(n, offset, seed=7):
+    """An impact-like set: a target and an impactor (1/8 of the particles) touching, far from the
+    origin by ``offset``, variable h (~40 neighbours)."""
+    rng = np.random.default_rng(seed)
+
+    def ball(k, c, r):
+        u = rng.normal(size=(k, 3))
+        return c + r * u / np.linalg.norm(u, axis=1)[:, None] * rng.uniform(0, 1, k)[:, None] ** (1 / 3)
+
+    x = np.concatenate([ball(n - n // 8, np.zeros(3), 1.0), ball(n // 8, np.array([1.4, 0.6, 0.0]), 0.5)]) + offset
+    m = rng.uniform(0.5, 1.5, n) / n
+    h = 0.5 * (40 * 4 * np.pi / 3 / n) ** (1 / 3) * rng.uniform(0.7, 1.3, n)
+    return x, m, h
+
+
+@pytest.mark.parametrize("offset", [0.0, 300.0])
+def test_mixed_precision_force_error(offset):
+    """Mixed mode against the float64 reference on 4,096 particles of two touching bodies, also 300
+    radii from the origin (the (hi, lo) split keeps separations accurate): the issue's targets are
+    rms <= 1e-6 and max <= 1e-4 relative; measured rms 1.1e-7, max 2.0e-6 (offset 0 and 300;
+    the max is where the net pull nearly cancels)."""
+    if not _f64():
+        pytest.skip("the float64 reference accuracy needs f64 particle fields (TAICHI_SPH_PRECISION=f64)")
+    n = 4096
+    x, m, h = _two_bodies(n, np.array([offset, -0.5 * offset, 0.0]))
+    X, M, H, A, P = _fields(n)
+    for f, v in ((X, x), (M, m), (H, h)):
+        _load(f, v, n)
+    A.fill(0.0)
+    DirectGravity(1.0, precision="mixed").accumulate(X, M, H, A, P, n)
+    acc_ref, pot_ref = direct_sum_numpy(x, m, h, 1.0)
+    err = np.linalg.norm(A.to_numpy() - acc_ref, axis=1) / np.linalg.norm(acc_ref, axis=1)
+    assert np.sqrt(np.mean(err**2)) < 5e-7
+    assert err.max() < 1e-5
+    assert np.max(np.abs(P.to_numpy() - pot_ref) / np.abs(pot_ref)) < 1e-6
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_particle_order_does_not_change_forces(mode):
+    """The sources are sorted internally: a shuffled particle order gives the same forces, to the
+    pair precision's round-off (the tile partial sums are formed in the same spatial order)."""
+    n = 1500
+    x, m, h = _two_bodies(n, np.zeros(3), seed=3)
+    perm = np.random.default_rng(0).permutation(n)
+    out = []
+    for order in (np.arange(n), perm):
+        X, M, H, A, P = _fields(n)
+        for f, v in ((X, x[order]), (M, m[order]), (H, h[order])):
+            _load(f, v, n)
+        A.fill(0.0)
+        DirectGravity(1.0, precision=mode).accumulate(X, M, H, A, P, n)
+        a = np.empty((n, 3))
+        a[order] = A.to_numpy()
+        out.append(a)
+    scale = np.linalg.norm(out[0], axis=1)[:, None]
+    assert np.max(np.abs(out[1] - out[0]) / scale) < (1e-13 if (mode == "f64" and _f64()) else 3e-6)
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_target_subset(mode):
+    """targets=: only the listed particles get forces (all are sources): exactly those of the full call
+    in f64 mode; in mixed mode those less the full call's momentum correction, one vector for all."""
+    n = 700
+    x, m, h = _two_bodies(n, np.zeros(3), seed=5)
+    X, M, H, A, P = _fields(n)
+    for f, v in ((X, x), (M, m), (H, h)):
+        _load(f, v, n)
+    grav = DirectGravity(1.0, precision=mode)
+    A.fill(0.0)
+    grav.accumulate(X, M, H, A, P, n)
+    full_a, full_p = A.to_numpy(), P.to_numpy()
+    chosen = np.array([3, 650, 17, 400, 699], dtype=np.int32)
+    targets = ti.field(ti.i32, 8)
+    targets.from_numpy(np.concatenate([chosen, np.zeros(3, np.int32)]))
+    A.fill(0.0)
+    P.fill(-7.0)
+    grav.accumulate(X, M, H, A, P, n, targets=targets, n_targets=len(chosen))
+    a, p = A.to_numpy(), P.to_numpy()
+    if mode == "f64":
+        np.testing.assert_array_equal(a[chosen], full_a[chosen])
+    else:
+        shift = a[chosen] - full_a[chosen]
+        np.testing.assert_allclose(shift, np.broadcast_to(shift[0], shift.shape), rtol=0, atol=1e-12)
+        assert np.abs(shift).max() < 1e-6 * np.abs(full_a).max()
+    np.testing.assert_array_equal(p[chosen], full_p[chosen])
+    rest = np.setdiff1d(np.arange(n), chosen)
+    assert np.all(a[rest] == 0.0) and np.all(p[rest] == -7.0)
+    with pytest.raises(ValueError):
+        grav.accumulate(X, M, H, A, P, n, targets=targets)  # n_targets missing
+
+
+def test_rejects_unknown_precision():
+    with pytest.raises(ValueError, match="gravity_precision"):
+        DirectGravity(1.0, precision="f16")

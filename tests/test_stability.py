@@ -35,5 +35,5 @@ def test_timestep_collapse_stops_naming_the_particle(tmp_path):
 def test_nan_stops_within_one_step(tmp_path):
     rec = run_case("nan_in_state", scale=0.3, out=tmp_path)
     assert not rec["completed"]
-    assert "non-finite value at particle 7" in rec["failure"]
-    assert rec["steps"] <= 1
+    assert "u of particle 7" in rec["failure"] and "finite" in rec["failure"]
+    assert rec["steps"] == 0

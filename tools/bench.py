@@ -1,17 +1,25 @@
-"""Speed figures of taichi-sph, measured on this machine.
+"""Speed figures of taichi-sph, measured on this machine, with the baselines run in the same process.
 
-Three parts, each in its own process (a process holds one Taichi runtime, so
-f32 and f64 need two):
+Parts, each in its own process (a process holds one Taichi runtime, so f32 and
+f64 need two):
 
-* ``hydro``: the ``sedov`` scene at two sizes: neighbour pairs per second of the
-  density and force passes, particle updates per second of a whole step, and how
-  the cost per step grows with N (the exponent of t_step ~ N^k);
-* ``gravity``: direct-sum gravity interactions per second in f32 and f64 against a
-  plain numpy all-pairs sum run in the same process (tools/bench_gravity.py);
-* ``impact``: the whole ``benz1986`` step (hydro + Tillotson + gravity) against N.
+* ``gravity``: direct-sum gravity pairs/s per mode (mixed, f64) and run
+  precision at N = 4k, 32k, 128k, against the previous kernel (up to 32k) and a
+  numpy all-pairs sum in the same process, with the force error of each mode
+  (tools/bench_gravity.py);
+* ``hydro``: the ``sedov`` scene (hydro only) at two sizes: neighbour pairs/s
+  of the density and force passes, the mean number of density iterations per
+  step, particle updates per second;
+* ``impact``: the whole ``benz1986`` step (hydro + Tillotson + gravity) against N;
+* ``step``: one ``ic_file`` step on a given IC (``--ic``; the 31,740-particle
+  benchmark is made by ``python ../shared/tools/make_impact_ic.py 30000 ic.hdf5``
+  with WoMa from pip), broken into neighbour build / density / EOS / forces /
+  gravity / the rest (integrator kicks and drifts, time step, host syncs), beside
+  SWIFT's recorded 0.44 s per all-active step on the same file and machine class.
 
-Usage: ``python tools/bench.py [--parts hydro gravity impact] [--quick]``.
-Timings are best-of-repeats after a warm-up (compilation excluded).
+Usage: ``python tools/bench.py [--parts gravity hydro impact step] [--ic FILE] [--quick]``.
+Timings are best-of-repeats after a warm-up (compilation excluded). The machines
+are shared: run it twice and compare.
 """
 import argparse
 import json
@@ -23,34 +31,62 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+SWIFT_STEP_S = 0.44  # SWIFT, 2 threads, all-active step on the 31,740-particle IC (make_impact_ic.py docstring)
 
 
-def _time_steps(sim, steps):
+def _sync():
     import taichi as ti
 
-    sim.integrator.start()
-    for _ in range(3):  # warm-up: compile everything
-        sim.integrator.step(math.inf)
     ti.sync()
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        sim.integrator.step(math.inf)
-    ti.sync()
-    return (time.perf_counter() - t0) / steps
 
 
-def _time_call(fn, repeats=5):
-    import taichi as ti
-
+def _best(fn, repeats=5):
     fn()
-    ti.sync()
+    _sync()
     best = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
-        ti.sync()
+        _sync()
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+def _warm(sim, steps=3):
+    sim.integrator.start()
+    for _ in range(steps):  # compile everything
+        sim.integrator.step(math.inf)
+    _sync()
+
+
+def _density_iterations(sim, steps=3):
+    """Mean density passes per rate evaluation over a few steps."""
+    hyd = sim.system.hydro
+    calls = []
+    original = hyd._density_iteration
+
+    def counted(n, it):
+        calls.append(it)
+        return original(n, it)
+
+    hyd._density_iteration = counted
+    evals0 = sim.system.rate_evaluations
+    for _ in range(steps):
+        sim.integrator.step(math.inf)
+    hyd._density_iteration = original
+    return len(calls) / max(1, sim.system.rate_evaluations - evals0)
+
+
+def _pass_rates(sim):
+    hyd, n = sim.system.hydro, sim.system.n
+    pairs = int(sim.system.p.get("n_ngb").sum())
+
+    def density_pass():
+        hyd._reset_done(n)
+        hyd._density_iteration(n, 0)
+
+    return {"pairs": pairs, "density_pairs_per_s": pairs / _best(density_pass),
+            "force_pairs_per_s": pairs / _best(lambda: hyd.compute_forces(n))}
 
 
 def part_hydro(sizes, steps):
@@ -59,21 +95,11 @@ def part_hydro(sizes, steps):
     rows = []
     for n_side in sizes:
         sim = ts.Simulation.from_scene("sedov", n=n_side, progress=False)
-        hyd, n = sim.system.hydro, sim.system.n
-        t_step = _time_steps(sim, steps)
-        pairs = int(sim.system.p.get("n_ngb").sum())
-
-        def density_pass():
-            hyd._reset_done(n)
-            hyd._density_iteration(n)
-
-        t_dens = _time_call(density_pass)
-        t_force = _time_call(lambda: hyd.compute_forces(n))
-        rows.append({"N": n, "pairs": pairs, "t_step_s": t_step, "density_pairs_per_s": pairs / t_dens,
-                     "force_pairs_per_s": pairs / t_force, "particle_updates_per_s": n / t_step})
-    if len(rows) > 1:
-        k = math.log(rows[1]["t_step_s"] / rows[0]["t_step_s"]) / math.log(rows[1]["N"] / rows[0]["N"])
-        rows[-1]["cost_exponent_vs_previous"] = k
+        _warm(sim)
+        t_step = _best(lambda: sim.integrator.step(math.inf), steps)
+        row = {"N": sim.system.n, "t_step_s": t_step, **_pass_rates(sim),
+               "density_iterations": _density_iterations(sim), "particle_updates_per_s": sim.system.n / t_step}
+        rows.append(row)
     return rows
 
 
@@ -83,16 +109,58 @@ def part_impact(sizes, steps):
     rows = []
     for n in sizes:
         sim = ts.Simulation.from_scene("benz1986", n=n, progress=False)
-        t_step = _time_steps(sim, steps)
+        _warm(sim)
+        t_step = _best(lambda: sim.integrator.step(math.inf), steps)
         rows.append({"N": n, "t_step_s": t_step, "particle_updates_per_s": n / t_step,
-                     "dt_s": sim.integrator.dt_next * 3600.0})
-    if len(rows) > 1:
-        k = math.log(rows[1]["t_step_s"] / rows[0]["t_step_s"]) / math.log(rows[1]["N"] / rows[0]["N"])
-        rows[-1]["cost_exponent_vs_previous"] = k
+                     "density_iterations": _density_iterations(sim), "dt_s": sim.integrator.dt_next * 3600.0})
     return rows
 
 
-def _child(part, precision, sizes, steps):
+def part_step(ic, steps):
+    """One all-active leapfrog step on an IC file, broken into its parts (each timed with syncs)."""
+    import taichi_sph as ts
+
+    sim = ts.Simulation.from_scene("ic_file", ic=str(ic), progress=False)
+    _warm(sim)
+    system, hyd = sim.system, sim.system.hydro
+    parts = {"neighbour_build": 0.0, "density": 0.0, "eos": 0.0, "forces": 0.0, "gravity": 0.0}
+    targets = {"neighbour_build": (hyd, "build_grid"), "density": (hyd, "_density_iteration"),
+               "eos": (hyd, "compute_state"), "forces": (hyd, "compute_forces"),
+               "gravity": (system.gravity, "accumulate")}
+    originals = {}
+    for key, (obj, name) in targets.items():
+        fn = getattr(obj, name)
+        originals[key] = fn
+
+        def timed(*a, _fn=fn, _key=key, **kw):
+            _sync()
+            t0 = time.perf_counter()
+            out = _fn(*a, **kw)
+            _sync()
+            parts[_key] += time.perf_counter() - t0
+            return out
+
+        setattr(obj, name, timed)
+    best, best_parts = math.inf, None
+    for _ in range(steps):
+        for k in parts:
+            parts[k] = 0.0
+        t0 = time.perf_counter()
+        sim.integrator.step(math.inf)
+        _sync()
+        wall = time.perf_counter() - t0
+        if wall < best:
+            best, best_parts = wall, dict(parts)
+    for key, (obj, name) in targets.items():
+        setattr(obj, name, originals[key])
+    t_plain = _best(lambda: sim.integrator.step(math.inf), steps)  # without the syncs of the breakdown
+    row = {"N": system.n, "t_step_s": t_plain, "swift_step_s": SWIFT_STEP_S, "vs_swift": t_plain / SWIFT_STEP_S,
+           **{f"{k}_s": v for k, v in best_parts.items()},
+           "other_s": best - sum(best_parts.values()), "density_iterations": _density_iterations(sim)}
+    return [row]
+
+
+def _child(part, precision, sizes, steps, ic):
     from taichi_sph import backend
 
     backend.init("cpu", precision)
@@ -100,13 +168,16 @@ def _child(part, precision, sizes, steps):
         sys.path.insert(0, str(ROOT / "tools"))
         from bench_gravity import bench_gravity
 
-        return bench_gravity(n_list=sizes, repeats=3)
+        return bench_gravity(n_list=sizes, repeats=2)
+    if part == "step":
+        return part_step(ic, steps)
     return {"hydro": part_hydro, "impact": part_impact}[part](sizes, steps)
 
 
-def _run_child(part, precision, sizes, steps):
-    out = subprocess.run([sys.executable, __file__, "--child", part, "--precision", precision, "--sizes",
-                          *map(str, sizes), "--steps", str(steps)], capture_output=True, text=True, cwd=ROOT)
+def _run_child(part, precision, sizes, steps, ic):
+    cmd = [sys.executable, __file__, "--child", part, "--precision", precision, "--sizes", *map(str, sizes),
+           "--steps", str(steps)] + (["--ic", str(ic)] if ic else [])
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     if out.returncode != 0:
         raise RuntimeError(f"bench part {part} failed:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -122,23 +193,30 @@ def _print_table(title, rows):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--parts", nargs="+", default=["hydro", "gravity", "impact"], choices=("hydro", "gravity", "impact"))
+    ap.add_argument("--parts", nargs="+", default=["gravity", "hydro", "impact", "step"],
+                    choices=("gravity", "hydro", "impact", "step"))
+    ap.add_argument("--ic", type=Path, default=None, help="IC file of the 'step' part (e.g. the 31,740-particle one)")
     ap.add_argument("--quick", action="store_true", help="small sizes (a smoke test of the tool)")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--precision", default="f64", help=argparse.SUPPRESS)
     ap.add_argument("--sizes", nargs="+", type=int, default=None, help=argparse.SUPPRESS)
-    ap.add_argument("--steps", type=int, default=10, help="timed steps per size")
+    ap.add_argument("--steps", type=int, default=5, help="timed steps per size")
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(_child(args.child, args.precision, args.sizes, args.steps), default=float))
+        print(json.dumps(_child(args.child, args.precision, args.sizes, args.steps, args.ic), default=float))
         return 0
-    print(f"machine: {platform.processor() or platform.machine()}, {platform.system()}, python {platform.python_version()}")
-    sizes = {"hydro": [12, 20] if args.quick else [24, 40], "gravity": [1024, 2048] if args.quick else [4096, 16384],
-             "impact": [600, 1500] if args.quick else [1500, 3008]}
+    print(f"machine: {platform.processor() or platform.machine()}, {platform.system()}, python "
+          f"{platform.python_version()}, CPU backend")
+    sizes = {"hydro": [12, 20] if args.quick else [24, 40],
+             "gravity": [1024, 2048] if args.quick else [4096, 32768, 131072],
+             "impact": [600, 1500] if args.quick else [1500, 3008], "step": [0]}
     for part in args.parts:
-        precisions = ["f64", "f32"] if part == "gravity" else ["f64"]
-        for prec in precisions:
-            rows = _run_child(part, prec, sizes[part], 3 if args.quick else args.steps)
+        if part == "step" and not args.ic:
+            print("\nstep: skipped (give --ic FILE; make the benchmark IC with "
+                  "`python ../shared/tools/make_impact_ic.py 30000 ic.hdf5`, WoMa from pip)")
+            continue
+        for prec in (["f64", "f32"] if part == "gravity" else ["f64"]):
+            rows = _run_child(part, prec, sizes[part], 2 if args.quick else args.steps, args.ic)
             _print_table(f"{part} ({prec}, cpu)", rows)
     return 0
 

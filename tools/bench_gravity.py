@@ -1,19 +1,24 @@
-"""Benchmark direct-summation self-gravity: DirectGravity versus a numpy all-pairs sum.
+"""Benchmark direct-summation self-gravity: DirectGravity's modes against the previous kernel and numpy.
 
 Rates are ordered pair evaluations (i, j) per second: N^2 for one
 ``DirectGravity.accumulate`` call (each unordered pair is evaluated twice, once
-for each side, and the masked self pair is counted too), rows x N for the numpy
-reference. Both run in this process on the same particles: a uniform sphere of
-radius 1, equal masses, one h chosen so that about 40 neighbours lie inside 2h,
-so most pairs take the Newtonian branch, as in a planet.
+for each side; the source sort and tile set-up are included in the time), rows
+x N for the numpy reference. All run in this process on the same particles: two
+touching uniform spheres (a target and an impactor of 1/8 of the particles),
+h giving about 40 neighbours within 2h, so most pairs are Newtonian, as in an
+impact.
 
-The numpy reference (``taichi_sph.gravity.direct.direct_sum_numpy``:
-vectorised over blocks of i rows, float64 whatever the Taichi precision) is timed
-on the first ``numpy_rows`` rows only, since its rate does not depend on the row
-count and the whole N = 16384 sum would take tens of seconds; its result on those
-rows is also used to check the Taichi answer (``max_rel_err``).
+Baselines, in the same process:
 
-Usage: ``python tools/bench_gravity.py --precision f32 --n 4096 16384``
+* ``previous``: the kernel taichi-sph used up to commit e86d529 (an i-parallel,
+  j-serial loop over all pairs in the run's precision, every pair through the
+  softened formula with one square root and two divisions). Kept here, and only
+  here, as the yardstick; timed up to ``previous_max_n``.
+* ``numpy``: ``taichi_sph.gravity.direct.direct_sum_numpy`` (float64, vectorised
+  over blocks of rows), timed on the first ``numpy_rows`` rows; its answer on
+  those rows is the reference of the error columns.
+
+Usage: ``python tools/bench_gravity.py --precision f64 --n 4096 32768``
 """
 import argparse
 import sys
@@ -38,32 +43,59 @@ def _best_time(fn, repeats: int, sync) -> float:
 
 
 def _particles(n: int, seed: int = 0):
-    """Uniform sphere, R = 1, equal masses M = 1, h giving ~40 neighbours within 2h."""
+    """Target (7/8 of the particles, R = 1) touching an impactor (1/8, R = 0.5), equal masses, h ~ 40 neighbours."""
     rng = np.random.default_rng(seed)
-    u = rng.normal(size=(n, 3))
-    x = (u / np.linalg.norm(u, axis=1)[:, None]) * rng.uniform(0.0, 1.0, n)[:, None] ** (1.0 / 3.0)
+
+    def ball(k, centre, radius):
+        u = rng.normal(size=(k, 3))
+        return centre + radius * u / np.linalg.norm(u, axis=1)[:, None] * rng.uniform(0, 1, k)[:, None] ** (1 / 3)
+
+    x = np.concatenate([ball(n - n // 8, np.zeros(3), 1.0), ball(n // 8, np.array([1.4, 0.6, 0.0]), 0.5)])
     m = np.full(n, 1.0 / n)
-    # n (2h)^3 = 40 for a unit-radius sphere of volume 4 pi / 3
-    h = np.full(n, 0.5 * (40.0 * 4.0 * np.pi / 3.0 / n) ** (1.0 / 3.0))
+    h = np.full(n, 0.5 * (40.0 * 4.0 * np.pi / 3.0 / n) ** (1.0 / 3.0)) * rng.uniform(0.8, 1.2, n)
     return x, m, h
 
 
-def bench_gravity(n_list=(4096, 16384), repeats=3, softening="cubic_spline", numpy_rows=1024):
-    """Time DirectGravity (with and without the potential) and the numpy reference.
+def previous_kernel(softening):
+    """The gravity kernel of commit e86d529 (the baseline): all pairs, softened formula, run's precision."""
+    import taichi as ti
 
-    Uses the running backend (``backend.init`` first to choose arch/precision;
-    the default one is started otherwise). Returns one dict per N.
+    real = backend.current().real
+
+    @ti.kernel
+    def accumulate(x: ti.template(), m: ti.template(), h: ti.template(), acc: ti.template(), n: ti.i32):
+        ti.loop_config(block_dim=128)
+        for i in range(n):
+            xi = x[i]
+            hi = h[i]
+            a = ti.zero(xi)
+            for j in range(n):
+                d = xi - x[j]
+                r = ti.sqrt(d.dot(d))
+                hij = 0.5 * (hi + h[j])
+                w = ti.select(j != i, m[j], 0.0)
+                g, _ = softening.pair(r, 1.0 / r, 1.0 / hij, real)
+                a -= (w * g) * d
+            acc[i] += a
+
+    return accumulate
+
+
+def bench_gravity(n_list=(4096, 32768), repeats=3, softening="cubic_spline", numpy_rows=512, previous_max_n=32768):
+    """Time DirectGravity (mixed and f64 pair arithmetic), the previous kernel and numpy; one dict per N.
+
+    Uses the running backend (``backend.init`` first to choose arch/precision).
     """
     import taichi as ti
 
-    from taichi_sph.gravity.direct import DirectGravity, direct_sum_numpy
+    from taichi_sph.gravity.direct import PRECISIONS, DirectGravity, direct_sum_numpy
 
     be = backend.current()
     real, npreal = be.real, be.numpy_real
-    grav = DirectGravity(1.0, softening=softening)
     rows = []
     for n in n_list:
-        x, m, h = _particles(int(n))
+        n = int(n)
+        x, m, h = _particles(n)
         X = ti.Vector.field(3, real, n)
         M = ti.field(real, n)
         H = ti.field(real, n)
@@ -72,84 +104,51 @@ def bench_gravity(n_list=(4096, 16384), repeats=3, softening="cubic_spline", num
         X.from_numpy(x.astype(npreal))
         M.from_numpy(m.astype(npreal))
         H.from_numpy(h.astype(npreal))
-
-        t0 = time.perf_counter()
-        A.fill(0.0)
-        grav.accumulate(X, M, H, A, P, n)  # compile (or load from the offline cache) + first run
-        grav.accumulate(X, M, H, A, None, n)
-        ti.sync()
-        first_s = time.perf_counter() - t0
-
-        t_pot = _best_time(lambda: grav.accumulate(X, M, H, A, P, n), repeats, ti.sync)
-        t_acc = _best_time(lambda: grav.accumulate(X, M, H, A, None, n), repeats, ti.sync)
-
-        # check: one fresh accumulation against the numpy reference on the first rows
-        A.fill(0.0)
-        grav.accumulate(X, M, H, A, P, n)
         k = min(n, int(numpy_rows))
-        acc_ti = A.to_numpy()[:k].astype(np.float64)
-        pot_ti = P.to_numpy()[:k].astype(np.float64)
-
-        def numpy_rows_sum():
-            # only particles 0..k-1 as targets, all n as sources
-            return direct_sum_numpy(x, m, h, 1.0, softening, rows=k)
-
-        t_np = _best_time(numpy_rows_sum, repeats, lambda: None)
-        acc_np, pot_np = numpy_rows_sum()
-        err = np.linalg.norm(acc_ti - acc_np, axis=1) / np.linalg.norm(acc_np, axis=1)
-        err_p = np.abs(pot_ti - pot_np) / np.abs(pot_np)
-
-        taichi_rate = n * n / t_pot
-        numpy_rate = k * n / t_np
-        rows.append(
-            {
-                "n": int(n),
-                "arch": be.arch,
-                "precision": be.precision,
-                "softening": softening,
-                "taichi_s": t_pot,
-                "taichi_pairs_per_s": taichi_rate,
-                "taichi_acc_only_pairs_per_s": n * n / t_acc,
-                "taichi_first_call_s": first_s,
-                "numpy_rows": k,
-                "numpy_pairs_per_s": numpy_rate,
-                "speedup": taichi_rate / numpy_rate,
-                "max_rel_err_acc": float(err.max()),
-                "max_rel_err_pot": float(err_p.max()),
-            }
-        )
+        t_np = _best_time(lambda: direct_sum_numpy(x, m, h, 1.0, softening, rows=k), 1, lambda: None)
+        acc_np, pot_np = direct_sum_numpy(x, m, h, 1.0, softening, rows=k)
+        row = {"n": n, "arch": be.arch, "precision": be.precision, "numpy_pairs_per_s": k * n / t_np}
+        if n <= previous_max_n:
+            prev = previous_kernel(DirectGravity(1.0, softening).softening)
+            prev(X, M, H, A, n)
+            ti.sync()
+            row["previous_pairs_per_s"] = n * n / _best_time(lambda: prev(X, M, H, A, n), repeats, ti.sync)
+        for mode in PRECISIONS:
+            grav = DirectGravity(1.0, softening=softening, precision=mode, capacity=n)
+            A.fill(0.0)
+            grav.accumulate(X, M, H, A, P, n)  # compile (or load from the cache) + first run
+            grav.accumulate(X, M, H, A, None, n)
+            ti.sync()
+            t_acc = _best_time(lambda: grav.accumulate(X, M, H, A, None, n), repeats, ti.sync)
+            t_pot = _best_time(lambda: grav.accumulate(X, M, H, A, P, n), repeats, ti.sync)
+            A.fill(0.0)
+            grav.accumulate(X, M, H, A, P, n)
+            err = np.linalg.norm(A.to_numpy()[:k] - acc_np, axis=1) / np.linalg.norm(acc_np, axis=1)
+            err_p = np.abs(P.to_numpy()[:k] - pot_np) / np.abs(pot_np)
+            row[f"{mode}_pairs_per_s"] = n * n / t_acc
+            row[f"{mode}_with_pot_pairs_per_s"] = n * n / t_pot
+            row[f"{mode}_rms_rel_err"] = float(np.sqrt(np.mean(err**2)))
+            row[f"{mode}_max_rel_err"] = float(max(err.max(), err_p.max()))
+        if "previous_pairs_per_s" in row:
+            row["mixed_vs_previous"] = row["mixed_pairs_per_s"] / row["previous_pairs_per_s"]
+            row["f64_vs_previous"] = row["f64_pairs_per_s"] / row["previous_pairs_per_s"]
+        row["mixed_vs_numpy"] = row["mixed_pairs_per_s"] / row["numpy_pairs_per_s"]
+        rows.append(row)
     return rows
-
-
-def _table(rows) -> str:
-    head = (
-        f"{'N':>7} {'arch':>5} {'prec':>4} {'softening':>13} {'taichi pairs/s':>15} {'acc-only':>10} "
-        f"{'numpy pairs/s':>14} {'ratio':>7} {'max rel err':>11} {'1st call s':>10}"
-    )
-    lines = [head, "-" * len(head)]
-    for r in rows:
-        lines.append(
-            f"{r['n']:>7} {r['arch']:>5} {r['precision']:>4} {r['softening']:>13} {r['taichi_pairs_per_s']:>15.3g} "
-            f"{r['taichi_acc_only_pairs_per_s']:>10.3g} {r['numpy_pairs_per_s']:>14.3g} {r['speedup']:>7.1f} "
-            f"{max(r['max_rel_err_acc'], r['max_rel_err_pot']):>11.2e} {r['taichi_first_call_s']:>10.2f}"
-        )
-    lines.append("pairs = ordered (i, j) evaluations; taichi column includes the potential; numpy reference is float64")
-    return "\n".join(lines)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--precision", choices=backend.PRECISIONS, default=None, help="f32 or f64 (default: env or f64)")
     ap.add_argument("--arch", choices=backend.ARCHES, default=None, help="cpu, cuda or auto (default: env or cpu)")
-    ap.add_argument("--n", type=int, nargs="+", default=[4096, 16384], help="particle numbers")
+    ap.add_argument("--n", type=int, nargs="+", default=[4096, 32768], help="particle numbers")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--softening", choices=("cubic_spline", "exponential"), default="cubic_spline")
-    ap.add_argument("--numpy-rows", type=int, default=1024, help="rows timed for the numpy reference")
+    ap.add_argument("--numpy-rows", type=int, default=512, help="rows timed for the numpy reference")
     args = ap.parse_args(argv)
     backend.init(args.arch, args.precision)
-    rows = bench_gravity(tuple(args.n), args.repeats, args.softening, args.numpy_rows)
-    print(_table(rows))
-    return rows
+    for row in bench_gravity(tuple(args.n), args.repeats, args.softening, args.numpy_rows):
+        print({k: (f"{v:.3g}" if isinstance(v, float) else v) for k, v in row.items()})
 
 
 if __name__ == "__main__":

@@ -81,7 +81,7 @@ def _collapse(scale):
 
 
 def _nan(scale):
-    """A Sod tube with one NaN internal energy: must stop at the first check naming particle 7."""
+    """A Sod tube with one NaN internal energy: refused before the first step, naming particle 7."""
     setup, params = _scene_setup("sod", n=max(50, int(200 * scale)))
     setup.particles["u"] = setup.particles["u"].copy()
     setup.particles["u"][7] = np.nan
@@ -113,7 +113,11 @@ def run_case(name, scale=1.0, out=None) -> dict:
     from ..simulation import Simulation
 
     setup, params = CASES[name](scale)
-    sim = Simulation(setup, name=name, parameters=params, progress=False)
+    try:
+        sim = Simulation(setup, name=name, parameters=params, progress=False)
+    except ValueError as exc:  # initial particles rejected before any step (check_particles)
+        return {"case": name, "n_particles": len(setup.particles["m"]), "completed": False, "failure": str(exc),
+                "steps": 0, "energy_error": None, "dt_min": None, "wall_time_s": 0.0, "finite": False}
     t0 = time.perf_counter()
     record = {"case": name, "n_particles": sim.system.n}
     try:

@@ -13,10 +13,14 @@ Every softening here is a small class with
   ``a = -G m * accel_over_r(r, h) * r_vec``; it is finite at r = 0;
 * ``potential(r, h)`` -- a ``@ti.func`` giving phi per unit ``G m`` (so
   ``phi = G m * potential(r, h)``, negative, -1/r far away);
-* ``pair(r, ir, ih)`` -- both at once from r, 1/r and 1/h, branch-free (all
-  branches evaluated and blended with ``ti.select``) so that a loop over pairs
-  vectorises on the CPU; this is what :class:`~taichi_sph.gravity.direct.DirectGravity`
-  calls;
+* ``pair(r, ir, ih, T)`` -- both at once from r, 1/r and 1/h in float type
+  ``T`` (every literal is cast to it, so f32 pair arithmetic stays f32 in an
+  f64 run), branch-free (all branches evaluated and blended with
+  ``ti.select``) so that a loop over pairs vectorises on the CPU; this is what
+  :class:`~taichi_sph.gravity.direct.DirectGravity` calls;
+* ``support`` -- the separation, in units of h, beyond which ``pair`` is
+  exactly Newtonian (2 for the spline; 50 for the exponential kernel, where
+  its e^-x terms are dropped);
 * ``accel_over_r_np`` / ``potential_np`` -- the same in numpy float64, for
   tests and references.
 
@@ -33,7 +37,7 @@ References
   M(r)/m = 1 - e^-x (1 + x + x^2/2), phi = -(G m / r)(1 - e^-x (1 + x/2)),
   phi(0) = -G m / (2 h) (PHYSICS.md sec. 3).
 """
-from __future__ import annotations
+# (no "from __future__ import annotations": Taichi 1.7 needs real annotation objects)
 
 import math
 
@@ -89,18 +93,27 @@ def cubic_spline_psi(q):
 
 @ti.data_oriented
 class Softening:
-    """A kernel-shaped mass: subclasses give ``pair(r, 1/r, 1/h) -> (|g|/r, phi)`` per unit G m."""
+    """A kernel-shaped mass: subclasses give ``pair(r, 1/r, 1/h, T) -> (|g|/r, phi)`` per unit G m."""
+
+    @property
+    def real(self):
+        """The Taichi float type of the running backend's particle fields."""
+        from .. import backend
+
+        return backend.current().real
 
     @ti.func
     def accel_over_r(self, r, h):
-        """|g| / r per unit G m, finite at r = 0."""
-        g, _ = self.pair(r, 1.0 / r, 1.0 / h)
+        """|g| / r per unit G m, finite at r = 0 (in the run's precision)."""
+        T = self.real
+        g, _ = self.pair(r, 1.0 / r, 1.0 / h, T)
         return g
 
     @ti.func
     def potential(self, r, h):
-        """phi per unit G m (finite at r = 0)."""
-        _, phi = self.pair(r, 1.0 / r, 1.0 / h)
+        """phi per unit G m (finite at r = 0; in the run's precision)."""
+        T = self.real
+        _, phi = self.pair(r, 1.0 / r, 1.0 / h, T)
         return phi
 
 
@@ -112,8 +125,8 @@ class CubicSplineSoftening(Softening):
     support = 2.0  # in units of h; beyond it the field is exactly Newtonian
 
     @ti.func
-    def pair(self, r, ir, ih):
-        """(accel_over_r, potential) per unit G m from r, 1/r and 1/h.
+    def pair(self, r, ir, ih, T: ti.template()):
+        """(accel_over_r, potential) per unit G m from r, 1/r and 1/h, in float type ``T``.
 
         Price & Monaghan (2007) / PHYSICS.md sec. 3 with accel_over_r =
         (f(q)/q)/h^3 and potential = psi(q)/h; in 1 <= q < 2 the 1/(15 q^2) term
@@ -125,15 +138,15 @@ class CubicSplineSoftening(Softening):
         ir3 = ir * ir * ir
         q = r * ih
         q2 = q * q
-        near = q < 1.0
-        mid = q < 2.0
+        near = q < T(1.0)
+        mid = q < T(2.0)
         # 0 <= q < 1: f/q = 4/3 - 6/5 q^2 + 1/2 q^3;  psi = 2/3 q^2 - 3/10 q^4 + 1/10 q^5 - 7/5
-        g_in = (4.0 / 3.0 + q2 * (-1.2 + 0.5 * q)) * ih3
-        p_in = (q2 * (2.0 / 3.0 + q2 * (-0.3 + 0.1 * q)) - 1.4) * ih
+        g_in = (T(4.0 / 3.0) + q2 * (T(-1.2) + T(0.5) * q)) * ih3
+        p_in = (q2 * (T(2.0 / 3.0) + q2 * (T(-0.3) + T(0.1) * q)) - T(1.4)) * ih
         # 1 <= q < 2: f/q = 8/3 - 3 q + 6/5 q^2 - 1/6 q^3 - 1/(15 q^3)
         #             psi = 4/3 q^2 - q^3 + 3/10 q^4 - 1/30 q^5 - 8/5 + 1/(15 q)
-        g_mid = (8.0 / 3.0 + q * (-3.0 + q * (1.2 - q * (1.0 / 6.0)))) * ih3 - (1.0 / 15.0) * ir3
-        p_mid = (q2 * (4.0 / 3.0 + q * (-1.0 + q * (0.3 - q * (1.0 / 30.0)))) - 1.6) * ih + (1.0 / 15.0) * ir
+        g_mid = (T(8.0 / 3.0) + q * (T(-3.0) + q * (T(1.2) - q * T(1.0 / 6.0)))) * ih3 - T(1.0 / 15.0) * ir3
+        p_mid = (q2 * (T(4.0 / 3.0) + q * (T(-1.0) + q * (T(0.3) - q * T(1.0 / 30.0)))) - T(1.6)) * ih + T(1.0 / 15.0) * ir
         # q >= 2: Newtonian, f = 1/q^2, psi = -1/q
         g = ti.select(near, g_in, ti.select(mid, g_mid, ir3))
         phi = ti.select(near, p_in, ti.select(mid, p_mid, -ir))
@@ -158,11 +171,7 @@ class CubicSplineSoftening(Softening):
         h = np.asarray(h, dtype=np.float64)
         return cubic_spline_psi(r / h) / h
 
-    def self_potential(self) -> float:
-        """psi(0) = -7/5: a particle's own potential at its centre is -7/5 G m / h."""
-        return -1.4
-
-
+    
 # --------------------------------------------------------------------------
 # Exponential kernel of Wood (1981), used by Benz (1986) (PHYSICS.md sec. 3).
 # x = r/h:  M(r)/m = 1 - e^-x (1 + x + x^2/2)  (the regularised lower incomplete
@@ -238,31 +247,30 @@ _EXP_CONSTS = {
 _LOG2E = 1.4426950408889634
 
 
-def _precision() -> str:
-    from .. import backend
+def precision_of(T) -> str:
+    """"f64" or "f32" for a Taichi float type."""
+    return "f64" if T == ti.f64 else "f32"
 
-    return backend.current().precision
 
-
-def _exp_const(key):
-    c = _EXP_CONSTS[_precision()]
+def _exp_const(key, T):
+    c = _EXP_CONSTS[precision_of(T)]
     if key == "taylor":
         return tuple(1.0 / math.factorial(k) for k in range(c["degree"] + 1))
     return c[key]
 
 
 @ti.func
-def exp_neg(x):
-    """e^-x for 0 <= x <= 50 (range reduction + Taylor series; see the comment above)."""
-    coef = ti.static(_exp_const("taylor"))
+def exp_neg(x, T: ti.template()):
+    """e^-x for 0 <= x <= 50 in float type ``T`` (range reduction + Taylor series; see above)."""
+    coef = ti.static(_exp_const("taylor", T))
     y = -x
-    kf = ti.floor(y * _LOG2E + 0.5)
-    r = (y - kf * ti.static(_exp_const("ln2_hi"))) - kf * ti.static(_exp_const("ln2_lo"))
-    p = 0.0
+    kf = ti.floor(y * T(_LOG2E) + T(0.5))
+    r = (y - kf * T(ti.static(_exp_const("ln2_hi", T)))) - kf * T(ti.static(_exp_const("ln2_lo", T)))
+    p = T(0.0)
     for k in ti.static(range(len(coef) - 1, -1, -1)):
-        p = p * r + coef[k]
-    scale = 0.0  # 2^k from its IEEE-754 exponent field (k >= -73 here: no subnormals)
-    if ti.static(_precision() == "f64"):
+        p = p * r + T(coef[k])
+    scale = T(0.0)  # 2^k from its IEEE-754 exponent field (k >= -73 here: no subnormals)
+    if ti.static(T == ti.f64):
         scale = ti.bit_cast((ti.cast(kf, ti.i64) + 1023) << 52, ti.f64)
     else:
         scale = ti.bit_cast((ti.cast(kf, ti.i32) + 127) << 23, ti.f32)
@@ -315,20 +323,17 @@ class ExponentialSoftening(Softening):
     """Field of a Wood (1981) exponential-kernel mass; see the module docstring."""
 
     name = "exponential"
-    support = math.inf
+    support = _EXP_FAR  # in units of h; beyond it pair() is exactly Newtonian
 
     @staticmethod
-    def _plan(key: str):
-        # Read while a kernel compiles, i.e. after the backend is initialised, so
-        # the series matches the running precision. Returns a float or a tuple.
-        from .. import backend
-
-        value = exponential_series_plan(backend.current().precision)[key]
+    def _plan(key: str, T):
+        # The series of the pair arithmetic's precision: a float or a tuple.
+        value = exponential_series_plan(precision_of(T))[key]
         return tuple(value) if isinstance(value, list) else value
 
     @ti.func
-    def pair(self, r, ir, ih):
-        """(accel_over_r, potential) per unit G m from r, 1/r and 1/h.
+    def pair(self, r, ir, ih, T: ti.template()):
+        """(accel_over_r, potential) per unit G m from r, 1/r and 1/h, in float type ``T``.
 
         accel_over_r = (M(r)/m)/r^3, potential = -(1 - e^-x (1 + x/2))/r
         (PHYSICS.md sec. 3), by the Maclaurin series S(x)/h^3 and -T(x)/h below
@@ -337,23 +342,24 @@ class ExponentialSoftening(Softening):
         vectorisable :func:`exp_neg`, so the caller's pair loop vectorises
         (``ti.exp`` is a scalar libm call on the CPU: about 8x slower).
         """
-        mass_c = ti.static(self._plan("mass"))
-        pot_c = ti.static(self._plan("pot"))
+        mass_c = ti.static(self._plan("mass", T))
+        pot_c = ti.static(self._plan("pot", T))
         x = r * ih
         y = -x
-        s = 0.0
+        s = T(0.0)
         for k in ti.static(range(len(mass_c) - 1, -1, -1)):
-            s = s * y + mass_c[k]
-        t = 0.0
+            s = s * y + T(mass_c[k])
+        t = T(0.0)
         for k in ti.static(range(len(pot_c) - 1, -1, -1)):
-            t = t * y + pot_c[k]
-        xe = ti.min(x, _EXP_FAR)  # keeps exp_neg in range and inf * 0 out of unused lanes
-        e = exp_neg(xe)
+            t = t * y + T(pot_c[k])
+        xe = ti.min(x, T(_EXP_FAR))  # keeps exp_neg in range and inf * 0 out of unused lanes
+        e = exp_neg(xe, T)
         ir3 = ir * ir * ir
-        g_direct = (1.0 - e * (1.0 + xe * (1.0 + 0.5 * xe))) * ir3
-        p_direct = -(1.0 - e * (1.0 + 0.5 * xe)) * ir
-        near = x < ti.static(self._plan("x_cut"))
-        mid = x < _EXP_FAR
+        one = T(1.0)
+        g_direct = (one - e * (one + xe * (one + T(0.5) * xe))) * ir3
+        p_direct = -(one - e * (one + T(0.5) * xe)) * ir
+        near = x < T(ti.static(self._plan("x_cut", T)))
+        mid = x < T(_EXP_FAR)
         g = ti.select(near, s * (ih * ih * ih), ti.select(mid, g_direct, ir3))
         phi = ti.select(near, -t * ih, ti.select(mid, p_direct, -ir))
         return g, phi
@@ -369,10 +375,6 @@ class ExponentialSoftening(Softening):
         """numpy float64 version of :meth:`potential`."""
         h = np.asarray(h, dtype=np.float64)
         return -_exp_T_np(np.asarray(r, dtype=np.float64) / h) / h
-
-    def self_potential(self) -> float:
-        """phi(0) h / (G m) = -1/2 (PHYSICS.md sec. 3)."""
-        return -0.5
 
 
 SOFTENINGS = {

@@ -42,7 +42,7 @@ class SPHHydro:
     """
 
     FIELDS = ("x", "v", "a", "m", "h", "u", "dudt", "rho", "P", "cs", "omega", "divv", "curlv",
-              "vsig", "n_ngb", "balsara", "h_done")
+              "vsig", "n_ngb", "balsara", "h_done", "pterm")
 
     def __init__(self, particles, grid, kernel, eos, viscosity, eta, h_max, h_tol=1e-4, max_iter=60,
                  fixed_temperature=None, hold_energy=False):
@@ -75,15 +75,17 @@ class SPHHydro:
     # ---------------------------------------------------------------- density
     @ti.func
     def _density_work(self, i, j, dx, acc: ti.template()):
-        r = dx.norm()
+        r2 = dx.dot(dx)
         hi = self.p.h[i]
-        if r < self.support * hi:
+        if r2 < (self.support * hi) ** 2:
+            r = ti.sqrt(r2)
+            w, dwdr, dwdh = self.kernel.terms(r, 1.0 / hi)
             mj = self.p.m[j]
-            acc[0] += mj * self.kernel.w(r, hi)
-            acc[1] += mj * self.kernel.dw_dh(r, hi)
+            acc[0] += mj * w
+            acc[1] += mj * dwdh
             acc[2] += 1.0
             if r > 0.0:
-                g = mj * self.kernel.dw_dr(r, hi) / r * dx  # m_j grad_i W_ij(h_i)
+                g = (mj * dwdr / r) * dx  # m_j grad_i W_ij(h_i)
                 vij = self.p.v[i] - self.p.v[j]
                 acc[3] += vij.dot(g)
                 if ti.static(self.dim == 2):
@@ -104,7 +106,8 @@ class SPHHydro:
                 self.h_hi[i] = NO_BOUND
             if self.p.h_done[i] == 0:
                 acc = ti.Vector([0.0] * 7)
-                self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._density_work, acc)
+                self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._density_work, acc,
+                                             False)
                 hi = self.p.h[i]
                 rho = acc[0]
                 rho_h = self.p.m[i] * (self.eta / hi) ** d
@@ -186,7 +189,7 @@ class SPHHydro:
     # ------------------------------------------------------------------ state
     @ti.kernel
     def compute_state(self, n: ti.i32):
-        """Pressure and sound speed from the EOS, and the Balsara factor (u first set from the
+        """Pressure, sound speed and P/(Omega rho^2) from the EOS, and the Balsara factor (u first set from the
         density at ``fixed_temperature``, when that relaxation is on)."""
         for i in range(n):
             mat = 0
@@ -197,6 +200,7 @@ class SPHHydro:
             P, c = self.eos.pressure_soundspeed(self.p.rho[i], self.p.u[i], mat)
             self.p.P[i] = P
             self.p.cs[i] = c
+            self.p.pterm[i] = P / (self.p.omega[i] * self.p.rho[i] * self.p.rho[i])
             f = 1.0
             if ti.static(self.use_balsara):
                 dv = ti.abs(self.p.divv[i])
@@ -206,15 +210,16 @@ class SPHHydro:
     # ----------------------------------------------------------------- forces
     @ti.func
     def _force_work(self, i, j, dx, acc: ti.template()):
-        r = dx.norm()
+        r2 = dx.dot(dx)
         hi = self.p.h[i]
         hj = self.p.h[j]
-        if r > 0.0 and r < self.support * ti.max(hi, hj):
-            er = dx / r
-            dwi = self.kernel.dw_dr(r, hi)
-            dwj = self.kernel.dw_dr(r, hj)
-            Ai = self.p.P[i] / (self.p.omega[i] * self.p.rho[i] * self.p.rho[i])
-            Aj = self.p.P[j] / (self.p.omega[j] * self.p.rho[j] * self.p.rho[j])
+        if r2 > 0.0 and r2 < (self.support * ti.max(hi, hj)) ** 2:
+            r = ti.sqrt(r2)
+            er = dx * (1.0 / r)
+            dwi = self.kernel.dw_dr_ih(r, 1.0 / hi)
+            dwj = self.kernel.dw_dr_ih(r, 1.0 / hj)
+            Ai = self.p.pterm[i]
+            Aj = self.p.pterm[j]
             mj = self.p.m[j]
             vij = self.p.v[i] - self.p.v[j]
             vr = vij.dot(er)

@@ -73,7 +73,7 @@ def impact_parameters(*, n, b, v_imp_vesc, t_end=24.0, temperature=2000.0, core_
         Param("h_max", 0.5, "smoothing-length cap", unit="R_earth", low=0.01, high=100.0),
         Param("target_ic", None, "use this relaxed target (snapshot or WoMa/SWIFT IC file)", kind=str),
         Param("impactor_ic", None, "use this relaxed impactor (snapshot or WoMa/SWIFT IC file)", kind=str),
-        *numerics(integrator=integrator, kernel=kernel, n_snapshots=n_snapshots),
+        *numerics(integrator=integrator, kernel=kernel, n_snapshots=n_snapshots, gravity=True),
     ]
 
 

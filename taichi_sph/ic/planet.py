@@ -190,6 +190,15 @@ def load_body(path, units=PLANETARY) -> Body:
         if name not in p:
             raise ValueError(f"{path}: dataset PartType0/{name} is missing; a body needs Coordinates, "
                              "Masses, InternalEnergies, MaterialIDs (and Velocities, SmoothingLengths)")
+    from ..particles import check_particles
+
+    raw = {"x": p["Coordinates"], "m": p["Masses"], "u": p["InternalEnergies"], "mat": p["MaterialIDs"]}
+    for key, name in (("v", "Velocities"), ("h", "SmoothingLengths"), ("id", "ParticleIDs"), ("origin", "Origins")):
+        if name in p:
+            raw[key] = p[name]
+    check_particles(raw, 3, where=str(path), names={"x": "PartType0/Coordinates", "m": "PartType0/Masses",
+                    "u": "PartType0/InternalEnergies", "mat": "PartType0/MaterialIDs", "v": "PartType0/Velocities",
+                    "h": "PartType0/SmoothingLengths", "id": "PartType0/ParticleIDs", "origin": "PartType0/Origins"})
     x = np.asarray(p["Coordinates"], dtype=float)
     m = np.asarray(p["Masses"], dtype=float)
     h = p.get("SmoothingLengths")

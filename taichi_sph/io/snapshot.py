@@ -460,7 +460,13 @@ def read_snapshot(path: str | os.PathLike, units: UnitSystem | None = None) -> S
     ``PartType0/Coordinates``.
     """
     path = Path(path)
-    with h5py.File(path, "r") as f:
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise ValueError(f"{path}: not a readable HDF5 file ({exc})") from None
+    with f:
         if "PartType0" not in f:
             raise ValueError(f"{path}: no 'PartType0' group")
         if "Units" not in f:
@@ -508,7 +514,7 @@ def read_snapshot(path: str | os.PathLike, units: UnitSystem | None = None) -> S
         ratio = _factor(file_cgs, exps) / _factor(target_cgs, exps)
         if ratio == 1.0:
             return a
-        return a * ratio if a.dtype.kind == "f" else a.astype(np.float64) * ratio
+        return a.astype(np.float64) * ratio  # f32 data converted in f64: no rounding of the factor
 
     particles: dict[str, np.ndarray] = {}
     for name, (a, exps) in raw.items():

@@ -27,11 +27,30 @@ class Kernel:
     @ti.func
     def inv_h_pow(self, h):
         """1 / h^d by multiplication (no pow call in the pair loop)."""
-        ih = 1.0 / h
+        return self.pow_d(1.0 / h)
+
+    @ti.func
+    def pow_d(self, ih):
+        """ih^d by multiplication."""
         res = ih
         for _ in ti.static(range(self.dim - 1)):
             res *= ih
         return res
+
+    @ti.func
+    def terms(self, r, ih):
+        """(W, dW/dr, dW/dh) at separation r for 1/h = ``ih``, from one evaluation of f and f'
+        (the pair loops' form: no division)."""
+        q = r * ih
+        f = self.f(q)
+        df = self.df(q)
+        nd = self.norm * self.pow_d(ih)
+        return nd * f, nd * ih * df, -nd * ih * (self.dim * f + q * df)
+
+    @ti.func
+    def dw_dr_ih(self, r, ih):
+        """dW/dr at separation r for 1/h = ``ih`` (no division)."""
+        return self.norm * self.pow_d(ih) * ih * self.df(r * ih)
 
     @ti.func
     def w(self, r, h):
