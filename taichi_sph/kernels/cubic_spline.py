@@ -19,20 +19,10 @@ class CubicSpline(Kernel):
 
     @ti.func
     def f(self, q):
-        res = 0.0
-        if q < 1.0:
-            res = 1.0 - 1.5 * q * q + 0.75 * q * q * q
-        elif q < 2.0:
-            s = 2.0 - q
-            res = 0.25 * s * s * s
-        return res
+        s = ti.max(2.0 - q, 0.0)  # branch-free: both pieces evaluated, one selected
+        return ti.select(q < 1.0, 1.0 - 1.5 * q * q + 0.75 * q * q * q, 0.25 * s * s * s)
 
     @ti.func
     def df(self, q):
-        res = 0.0
-        if q < 1.0:
-            res = -3.0 * q + 2.25 * q * q
-        elif q < 2.0:
-            s = 2.0 - q
-            res = -0.75 * s * s
-        return res
+        s = ti.max(2.0 - q, 0.0)
+        return ti.select(q < 1.0, -3.0 * q + 2.25 * q * q, -0.75 * s * s)
