@@ -326,3 +326,40 @@ def test_timestep_collapse_names_the_limiting_particle(reference, tmp_path):
     assert failure["particle"] == failure["info"]["particle"] and failure["info"]["criterion"] in ("courant",
                                                                                                    "acceleration")
     assert failure["state"]["dt_i"] == failure["info"]["dt"] and failure["last_snapshot"] == "snapshot_0000.hdf5"
+
+
+# --------------------------------------------------------------------------- every integrator
+@pytest.mark.parametrize("integrator", ["rkf12", "rkf45", "pc", "auto"])
+def test_every_integrator_resumes_bit_identically(integrator, tmp_path):
+    """A hydro run (sedov, 12^3) stopped at step 6 and resumed from its checkpoint ends bit-identical
+    to an uninterrupted run, for the adaptive and predictor-corrector integrators too (their error
+    scales are deterministic sums: taichi_sph.reduce)."""
+    if backend.current().arch != "cpu":
+        pytest.skip("bit-identical restarts are promised on the CPU backend")
+    params = {**PARAMS, "t_end": "0.02", "integrator": integrator, "rtol": "1e-4"}
+    ref_out = tmp_path / "ref"
+    ref_sim = ts.Simulation.from_scene("sedov", progress=False, **params)
+    ref_sim.run(out=ref_out, checkpoint_every=3)
+    ref = {"particles": ref_sim.particles(), "snapshots": snapshot_data(ref_out),
+           "summary": json.loads((ref_out / "summary.json").read_text())}
+    assert ref["summary"]["steps"] > 6
+    out = tmp_path / "run"
+    sim = ts.Simulation.from_scene("sedov", progress=False, **params)
+    orig = sim.integrator.step
+
+    def step(dt_max):
+        dt = orig(dt_max)
+        if sim.integrator.accepted == 6:
+            sim.request_stop()
+        return dt
+
+    sim.integrator.step = step
+    with pytest.raises(RunInterrupted):
+        sim.run(out=out, checkpoint_every=3)
+    resumed = ts.Simulation.from_scene("sedov", progress=False, **params)
+    resumed.run(out=out, checkpoint_every=3, resume=True)
+    assert_same_particles(resumed, ref)
+    assert_same_snapshots(out, ref)
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("steps", "t", "diagnostics", "snapshots", "counters"):
+        assert s[key] == ref["summary"][key], key

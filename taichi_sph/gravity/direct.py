@@ -62,6 +62,7 @@ import numpy as np
 import taichi as ti
 
 from .. import backend
+from ..reduce import BlockSum
 from .softening import get_softening
 
 __all__ = ["DirectGravity", "PRECISIONS", "potential_energy", "direct_sum_numpy"]
@@ -93,7 +94,6 @@ def _check_n(n, *fields):
 
 PRECISIONS = ("mixed", "f64")
 TILE = 64  # sources per tile: the unit of the near/far test and of the f32 partial sums
-_SUM_BLOCK = 1024  # particles per partial sum of the momentum correction
 _MORTON_BITS_MAX = 7  # at most 2^21 coarse cells
 
 
@@ -172,8 +172,8 @@ class DirectGravity:
         self.tile_hi = ti.Vector.field(3, ti.f64, n_tiles)
         self.tile_h = ti.field(ti.f64, n_tiles)
         if self.precision == "mixed":
-            self.grav_acc = ti.Vector.field(3, ti.f64, capacity)  # this call's acceleration (momentum fix)
-            self.block_sum = ti.Vector.field(4, ti.f64, (capacity + _SUM_BLOCK - 1) // _SUM_BLOCK)
+            self.grav_acc = ti.Vector.field(4, ti.f64, capacity)  # this call's (a_x, a_y, a_z, m) (momentum fix)
+            self.net = BlockSum(self, 4, capacity)
 
     def accumulate(self, x, m, h, acc, pot=None, n=None, targets=None, n_targets=None) -> None:
         """ADD the gravitational acceleration to ``acc`` and WRITE the potential to ``pot``.
@@ -207,9 +207,9 @@ class DirectGravity:
         if int(n_targets) == 0:
             return
         fix = self.precision == "mixed" and targets is self.order
-        self._pairs(x, h, acc, pot if pot is not None else m, targets, int(n_targets), n, pot is not None, fix)
+        self._pairs(x, m, h, acc, pot if pot is not None else m, targets, int(n_targets), n, pot is not None, fix)
         if fix:
-            self._block_sums(m, n)
+            self.net.run(n)
             self._remove_net_force(acc, n)
 
     def potential_energy(self, m, pot, n: int) -> float:
@@ -301,7 +301,7 @@ class DirectGravity:
 
     # ------------------------------------------------------------- pair sums
     @ti.kernel
-    def _pairs(self, x: ti.template(), h: ti.template(), acc: ti.template(), pot: ti.template(),
+    def _pairs(self, x: ti.template(), m: ti.template(), h: ti.template(), acc: ti.template(), pot: ti.template(),
                targets: ti.template(), n_targets: ti.i32, n: ti.i32, with_pot: ti.template(), keep: ti.template()):
         T = self.pair_type
         reach = ti.static(0.5 * self.softening.support * (1.0 + 1e-6))  # margin for the pair precision
@@ -355,29 +355,22 @@ class DirectGravity:
                 a += ti.Vector([ti.cast(bx, ti.f64), ti.cast(by, ti.f64), ti.cast(bz, ti.f64)])
                 p += ti.cast(bp, ti.f64)
             if ti.static(keep):
-                self.grav_acc[i] = self.G * a
+                self.grav_acc[i] = ti.Vector([self.G * a[0], self.G * a[1], self.G * a[2], ti.cast(m[i], ti.f64)])
             else:
                 for c in ti.static(range(self.dim)):
                     acc[i][c] += ti.cast(self.G * a[c], acc.dtype)
             if ti.static(with_pot):
                 pot[i] = ti.cast(self.G * p, pot.dtype)
 
-    @ti.kernel
-    def _block_sums(self, m: ti.template(), n: ti.i32):
-        # (sum m a, sum m) over blocks of particles, each block summed in order: deterministic
-        for b in range((n + _SUM_BLOCK - 1) // _SUM_BLOCK):
-            s = ti.Vector([0.0, 0.0, 0.0, 0.0], ti.f64)
-            for i in range(b * _SUM_BLOCK, ti.min(n, (b + 1) * _SUM_BLOCK)):
-                mi = ti.cast(m[i], ti.f64)
-                s += ti.Vector([mi * self.grav_acc[i][0], mi * self.grav_acc[i][1], mi * self.grav_acc[i][2], mi])
-            self.block_sum[b] = s
+    @ti.func
+    def block_sum_term(self, i):
+        """(m a, m) of particle i: the terms of the net force that mixed mode removes."""
+        g = self.grav_acc[i]
+        return ti.Vector([g[3] * g[0], g[3] * g[1], g[3] * g[2], g[3]])
 
     @ti.kernel
     def _remove_net_force(self, acc: ti.template(), n: ti.i32):
-        total = ti.Vector([0.0, 0.0, 0.0, 0.0], ti.f64)
-        for _ in range(1):  # one serial pass over the blocks
-            for b in range((n + _SUM_BLOCK - 1) // _SUM_BLOCK):
-                total += self.block_sum[b]
+        total = self.net.total[None]  # (sum m a, sum m)
         for i in range(n):
             a = self.grav_acc[i]
             for c in ti.static(range(self.dim)):

@@ -57,6 +57,7 @@ import math
 
 import taichi as ti
 
+from ..reduce import BlockSum
 from ..system import RunFailure
 from .base import Integrator
 
@@ -111,7 +112,8 @@ class ExplicitRK(Integrator):
         self._rows = [pad(row) for row in self.A]
         self._b = pad(self.B)
         self._e = pad(self.E)
-        self.acc = ti.field(ti.f64, shape=17)  # [0:16] sums over the start state (error scales); [16] error norm
+        self.acc = ti.field(ti.f64, shape=1)  # the error norm (a max: exact whatever the order)
+        self.moments = BlockSum(self, 16, cap)  # sums over the start state: the error scales
         self.h_prop = None  # the controller's proposal (tolerance step), before the Courant cap
         self._h_courant = None  # system.timestep() at the current state
         self.time = 0.0
@@ -127,28 +129,15 @@ class ExplicitRK(Integrator):
     def _stage(self, n: ti.i32, dt: ti.f64, s: ti.i32, a: ti.types.vector(6, ti.f64)):
         """Store the rates just evaluated as k_{s-1}; set the stage-s state y0 + dt sum_j A[s][j] k_j.
 
-        At s = 1 also save the step's start state and sum the moments behind the error scales.
+        At s = 1 also save the step's start state.
         """
         d = ti.static(self.dim)
-        if s == 1:
-            for k in range(16):
-                self.acc[k] = 0.0
         for i in range(n):
             if s == 1:
                 self.x0[i] = self.p.x[i]
                 self.h0[i] = self.p.h[i]
-                if ti.static(self.hydro):
-                    self.acc[2 * d + 2] += self.p.cs[i] * self.p.cs[i]
                 if ti.static(self.energy):
                     self.u0[i] = self.p.u[i]
-                    self.acc[2 * d + 3] += self.p.u[i] * self.p.u[i]
-                for k in ti.static(range(d)):
-                    self.acc[k] += self.p.x[i][k]
-                    self.acc[d + k] += self.p.v[i][k]
-                self.acc[2 * d] += self.p.x[i].norm_sqr()
-                self.acc[2 * d + 1] += self.p.v[i].norm_sqr()
-                self.acc[2 * d + 4] += self.p.a[i].norm_sqr()
-                self.acc[2 * d + 5] += self.p.h[i]
             self.kx[s - 1, i] = self.p.v[i]
             self.kv[s - 1, i] = self.p.a[i]
             if ti.static(self.energy):
@@ -181,6 +170,25 @@ class ExplicitRK(Integrator):
                 self.p.dudt[i] = self.ku[0, i]
 
     @ti.func
+    def block_sum_term(self, i):
+        """Particle i's share of the start state's moments behind the error scales:
+        [0:d] x, [d:2d] v, 2d |x|^2, 2d+1 |v|^2, 2d+2 c_s^2, 2d+3 u^2, 2d+4 |a|^2, 2d+5 h."""
+        d = ti.static(self.dim)
+        t = ti.Vector.zero(ti.f64, 16)
+        for k in ti.static(range(d)):
+            t[k] = self.p.x[i][k]
+            t[d + k] = self.p.v[i][k]
+        t[2 * d] = self.p.x[i].norm_sqr()
+        t[2 * d + 1] = self.p.v[i].norm_sqr()
+        if ti.static(self.hydro):
+            t[2 * d + 2] = self.p.cs[i] * self.p.cs[i]
+        if ti.static(self.energy):
+            t[2 * d + 3] = self.p.u[i] * self.p.u[i]
+        t[2 * d + 4] = self.p.a[i].norm_sqr()
+        t[2 * d + 5] = self.p.h[i]
+        return t
+
+    @ti.func
     def _ratio(self, te, y0, y1, scale, atol, rtol):
         q = ti.abs(te) / (atol * scale + rtol * ti.max(ti.abs(y0), ti.abs(y1)) + 1e-300)
         if not q == q:  # NaN: reject
@@ -194,18 +202,19 @@ class ExplicitRK(Integrator):
         d = ti.static(self.dim)
         last = ti.static(self.S - 1)
         # error scales from the start state's moments (see the module docstring)
+        mom = self.moments.total[None]
         mx2 = ti.cast(0.0, ti.f64)
         mv2 = ti.cast(0.0, ti.f64)
         for k in ti.static(range(d)):
-            mx2 += (self.acc[k] / n) ** 2
-            mv2 += (self.acc[d + k] / n) ** 2
-        sx = ti.max(ti.sqrt(ti.max(self.acc[2 * d] / n - mx2, 0.0)), self.acc[2 * d + 5] / n)
-        sv2 = ti.max(self.acc[2 * d + 1] / n - mv2, 0.0) + self.acc[2 * d + 2] / n
+            mx2 += (mom[k] / n) ** 2
+            mv2 += (mom[d + k] / n) ** 2
+        sx = ti.max(ti.sqrt(ti.max(mom[2 * d] / n - mx2, 0.0)), mom[2 * d + 5] / n)
+        sv2 = ti.max(mom[2 * d + 1] / n - mv2, 0.0) + mom[2 * d + 2] / n
         if sv2 <= 0.0:
-            sv2 = sx * ti.sqrt(self.acc[2 * d + 4] / n)
+            sv2 = sx * ti.sqrt(mom[2 * d + 4] / n)
         sv = ti.sqrt(sv2)
-        su = ti.sqrt(self.acc[2 * d + 3] / n)
-        self.acc[16] = 0.0
+        su = ti.sqrt(mom[2 * d + 3] / n)
+        self.acc[0] = 0.0
         for i in range(n):
             kxl = ti.cast(self.p.v[i], ti.f64)
             kvl = ti.cast(self.p.a[i], ti.f64)
@@ -245,8 +254,8 @@ class ExplicitRK(Integrator):
                 r = ti.max(r, self._ratio(dt * ev[k], self.kx[0, i][k], self.p.v[i][k], sv, atol, rtol))
             if ti.static(self.energy):
                 r = ti.max(r, self._ratio(dt * eu, self.u0[i], self.p.u[i], su, atol, rtol))
-            ti.atomic_max(self.acc[16], r)
-        return self.acc[16]
+            ti.atomic_max(self.acc[0], r)
+        return self.acc[0]
 
     # ------------------------------------------------------------- driver
     def start(self) -> None:
@@ -262,6 +271,7 @@ class ExplicitRK(Integrator):
 
     def _attempt(self, n: int, dt: float) -> float:
         """Run the stages of one attempt of size dt; return the error norm (0 without an estimate)."""
+        self.moments.run(n)  # at the start state, before stage 1 moves it
         for s in range(1, self.S):
             self._stage(n, dt, s, self._rows[s])
             self.system.rates()
