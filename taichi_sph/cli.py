@@ -352,8 +352,14 @@ def cmd_render(args) -> int:
     from .render import render_run, render_snapshot
 
     if args.target.is_dir():
-        frames, movie = render_run(run_dir, color=args.color, view=args.view, slice_width=args.slice_width,
-                                   fps=args.fps, window_size=size)
+        import warnings
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            frames, movie = render_run(run_dir, color=args.color, view=args.view, slice_width=args.slice_width,
+                                       fps=args.fps, window_size=size)
+        for w in caught:
+            print(f"taichi-sph render: warning: {w.message}", file=sys.stderr)
         print(f"{len(frames)} frames in {frames[0].parent}")
         print(f"movie: {movie}")
     else:
@@ -399,17 +405,22 @@ def cmd_export(args) -> int:
 
     dest = args.to or run_dir / "vtp"
     dest.mkdir(parents=True, exist_ok=True)
-    entries = []
+    entries, skipped = [], 0
     for snap in snaps:
-        vtp = export_vtp(snap, dest / (snap.stem + ".vtp"))
-        with h5py.File(snap, "r") as f:
-            t = float(np.ravel(f["Header"].attrs.get("Time", [0.0]))[0]) if "Header" in f else 0.0
+        try:
+            vtp = export_vtp(snap, dest / (snap.stem + ".vtp"))
+            with h5py.File(snap, "r") as f:
+                t = float(np.ravel(f["Header"].attrs.get("Time", [0.0]))[0]) if "Header" in f else 0.0
+        except (OSError, ValueError, KeyError) as exc:  # an unreadable snapshot: say which, export the rest
+            print(f"taichi-sph export: skipped {snap}: {type(exc).__name__}: {exc}", file=sys.stderr)
+            skipped += 1
+            continue
         entries.append((t, vtp.name))
         print(vtp)
-    if len(snaps) > 1:
+    if len(snaps) > 1 and entries:
         _write_pvd(dest / "snapshots.pvd", entries)
         print(dest / "snapshots.pvd")
-    return 0
+    return 1 if skipped else 0
 
 
 def cmd_sweep(args) -> int:
@@ -432,8 +443,10 @@ def main(argv=None) -> int:
         if args.command in ("render", "plot", "export"):
             try:
                 return {"render": cmd_render, "plot": cmd_plot, "export": cmd_export}[args.command](args)
-            except (OSError, RuntimeError, ValueError) as exc:  # unreadable snapshot, no OpenGL context, ...
-                print(f"taichi-sph {args.command}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+            except (OSError, RuntimeError, ValueError, KeyError) as exc:  # unreadable snapshot, no OpenGL, ...
+                target = getattr(args, "target", None) or getattr(args, "run_dir", None)
+                where = f"{target}: " if target is not None and str(target) not in str(exc) else ""
+                print(f"taichi-sph {args.command}: error: {where}{type(exc).__name__}: {exc}", file=sys.stderr)
                 return 1
         if args.command == "sweep":
             return cmd_sweep(args)

@@ -149,7 +149,11 @@ class System:
         i = self._first_bad(self.p.n)
         if i < self.p.n:
             state = {k: self.p.get(k)[i].tolist() for k in self.p.fields if k in ("x", "v", "a", "h", "u", "rho", "dudt")}
-            raise RunFailure(f"non-finite value at particle {i}: {state}")
+            bad = [k for k, v in state.items() if not np.all(np.isfinite(v))]
+            who = f"ID {int(self.p.get('id')[i])}" + (f", material {int(self.p.get('mat')[i])}" if self.p.has("mat") else "")
+            exc = RunFailure(f"non-finite value at particle {i} ({who}) in {', '.join(bad)}: {state}")
+            exc.particle = i
+            raise exc
 
     # ------------------------------------------------------------ diagnostics
     def potential(self) -> np.ndarray:

@@ -258,3 +258,26 @@ def test_fuzzed_parameter_values(scene, tmp_path):
     bad = next(p.name for p in sc.parameters if p.kind in (int, float))
     proc, _ = taichi_sph("run", scene, "--set", f"{bad}=nan", "--out", str(tmp_path / "o"))
     _bad(proc, bad)
+
+
+# ------------------------------------------------------------ render / plot / export
+def test_export_skips_a_corrupt_snapshot_and_names_it(tmp_path):
+    out = tmp_path / "run"
+    proc, _ = taichi_sph(*SOD, "--set", "n_snapshots=3", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    (out / "snapshot_0002.hdf5").write_bytes(b"broken")
+    proc, _ = taichi_sph("export", str(out))
+    assert proc.returncode == 1
+    _no_traceback(proc)
+    assert "snapshot_0002.hdf5" in proc.stderr and "skipped" in proc.stderr
+    vtp = sorted(p.name for p in (out / "vtp").iterdir())
+    assert "snapshots.pvd" in vtp and "snapshot_0002.vtp" not in vtp and "snapshot_0003.vtp" in vtp
+
+
+def test_plot_and_render_name_a_corrupt_snapshot(tmp_path):
+    bad = tmp_path / "snapshot_0000.hdf5"
+    bad.write_bytes(b"broken")
+    proc, _ = taichi_sph("render", str(bad))
+    assert proc.returncode != 0
+    _no_traceback(proc)
+    assert "snapshot_0000.hdf5" in proc.stderr

@@ -66,8 +66,9 @@ def impact_parameters(*, n, b, v_imp_vesc, t_end=24.0, temperature=2000.0, core_
         Param("core_fraction", core_fraction, "iron core mass fraction of both bodies", low=0.0, high=0.9),
         Param("core_material", "iron", "core material", choices=tuple(names()), kind=str),
         Param("mantle_material", "granite", "mantle material", choices=tuple(names()), kind=str),
+        # above ~10,600 K (granite; basalt 12,300 K, dunite 18,100 K) Tillotson gives no surface where P = 0
         Param("temperature", temperature, "initial isothermal temperature (molten at 2000 K)", unit="K",
-              low=1.0, high=1e5),
+              low=1.0, high=1e4),
         Param("low_density", "tension", "Tillotson low-density treatment", choices=("tension", "floor", "cut"),
               kind=str),
         Param("h_max", 0.5, "smoothing-length cap", unit="R_earth", low=0.01, high=100.0),

@@ -29,6 +29,7 @@ import math
 import os
 import subprocess
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -565,7 +566,8 @@ def render_run(
     99th-percentile radius of every snapshot), one colour range and one sprite
     size (from the first snapshot) hold for the whole movie; all snapshots are
     read first to find them. One frame per snapshot, ``fps`` frames a second.
-    Returns ``(frame paths, movie path)``.
+    An unreadable snapshot is skipped with a warning naming it (``skipped`` in
+    the log); none readable is a ValueError. Returns ``(frame paths, movie path)``.
     """
     if color not in COLOR_MODES:
         raise ValueError(f"color={color!r}: allowed values are {', '.join(COLOR_MODES)}")
@@ -575,7 +577,16 @@ def render_run(
     if not paths:
         raise ValueError(f"render_run: no snapshot_NNNN.hdf5 in {run_dir}")
     window_size = tuple(int(v) + (int(v) % 2) for v in window_size)  # even, for H.264
-    snaps = [read_snapshot(p) for p in paths]
+    readable, snaps = [], []
+    for p in paths:
+        try:
+            snaps.append(read_snapshot(p))
+            readable.append(p)
+        except (OSError, ValueError, KeyError) as exc:
+            warnings.warn(f"render_run: skipped {p}: {exc}", stacklevel=2)
+    if not snaps:
+        raise ValueError(f"render_run: no readable snapshot in {run_dir}")
+    paths = readable
     vs = view_settings(snaps, color=color, view=view, window_size=window_size)
     if point_size is None:
         point_size = _auto_point_size(snaps[0], len(snaps[0].particles["Coordinates"]), vs["extent"], window_size)
