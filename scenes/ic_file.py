@@ -5,7 +5,8 @@ InternalEnergies, SmoothingLength(s), MaterialIDs, optionally Densities and
 Origins) are read in their own units (the ``Units`` group, cgs factors) and
 converted to the planetary internal units (M_earth, R_earth, hour). The EOS is
 Tillotson for the materials the file's MaterialIDs name (SWIFT ids: 100 iron,
-101 granite, 102 water, 103 basalt, ...), with self-gravity. A snapshot written
+101 granite, 102 water, 103 basalt, 104 ice), with self-gravity; an id of an EOS
+family not implemented here (ANEOS 4xx, SESAME 3xx, HM80 2xx) is refused by name. A snapshot written
 by this code is also a valid input (resume a finished run past its end, or
 re-run a relaxed body). The impact analysis (planet / disk / escaping) is
 reported at every snapshot.
@@ -13,6 +14,7 @@ reported at every snapshot.
 import numpy as np
 
 import taichi_sph
+from taichi_sph.eos.materials import check_implemented
 from taichi_sph.ic.impact import impact_monitor
 from taichi_sph.ic.planet import load_body, planet_physics
 from taichi_sph.params import Param, integration, numerics
@@ -33,9 +35,7 @@ def setup(p):
     if not p["ic"]:
         raise ValueError("parameter ic is required: --set ic=PATH (a SWIFT/WoMa HDF5 file)")
     body = load_body(p["ic"], units=PLANETARY)
-    unknown = sorted(set(body.mat.tolist()) - set(_tillotson_ids()))
-    if unknown:
-        raise ValueError(f"{p['ic']}: MaterialIDs {unknown} are not Tillotson materials; allowed ids: {_tillotson_ids()}")
+    check_implemented(body.mat, p["ic"])
     arrays = body.arrays()
     origins = body.meta.get("origins")
     arrays["origin"] = origins if origins is not None else np.zeros(body.n, dtype=np.int32)
@@ -44,12 +44,6 @@ def setup(p):
     return taichi_sph.Setup(physics=physics, particles=arrays, t_end=p["t_end"], units=PLANETARY,
                             n_snapshots=p["n_snapshots"], monitors={"impact": impact_monitor()},
                             notes={"ic": p["ic"], "n_materials": len(set(body.mat.tolist()))})
-
-
-def _tillotson_ids():
-    from taichi_sph.eos.materials import material_ids
-
-    return list(material_ids())
 
 
 if __name__ == "__main__":

@@ -281,3 +281,17 @@ def test_plot_and_render_name_a_corrupt_snapshot(tmp_path):
     assert proc.returncode != 0
     _no_traceback(proc)
     assert "snapshot_0000.hdf5" in proc.stderr
+
+
+def test_ic_material_ids_follow_swift(tmp_path):
+    """A SWIFT/WoMa IC's Til_ice (104) runs as ice; an ANEOS forsterite (400) IC is refused by name."""
+    from taichi_sph.eos.materials import material
+    from taichi_sph.scene import load_scene
+
+    scene = load_scene("ic_file")
+    ice = _ic(tmp_path / "ice.hdf5", MaterialIDs=np.full(40, 104))
+    setup = scene.setup(scene.resolve({"ic": str(ice)}))
+    assert [material(i).name for i in setup.physics.eos.material_ids] == ["ice"]
+    aneos = _ic(tmp_path / "aneos.hdf5", MaterialIDs=np.full(40, 400))
+    proc, _ = taichi_sph("run", "ic_file", "--set", f"ic={aneos}", "--out", str(tmp_path / "o"), "--quiet")
+    _bad(proc, "ANEOS forsterite (400)")

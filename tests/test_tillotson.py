@@ -90,10 +90,25 @@ def test_material_table_and_lookup():
     assert material("Til_granite").mat_id == 101 and material("OLIVINE").name == "dunite"
     assert material("granite_benz").rho0 == 2700.0 and material("iron_benz").E_iv == 1.42e6
     assert len(set(m.mat_id for m in BY_ID.values())) == len(MATS) == 8
-    assert all(100 <= i < 200 for i in BY_ID)
-    for bad in ("granit", 99, 1000, None, 3.5, True):
+    # SWIFT's Tillotson ids exactly (104 is Til_ice); the sets SWIFT lacks in the private 9xx range
+    assert material(104).name == "ice" and material("Til_ice").mat_id == 104
+    assert {m.mat_id for m in BY_ID.values()} == {100, 101, 102, 103, 104, 900, 901, 902}
+    for bad in ("granit", 99, 1000, None, 3.5, True, 400):
         with pytest.raises(ValueError, match="allowed materials are .*granite \\(101\\)"):
             material(bad)
+
+
+def test_registry_names_swift_ids_of_other_families():
+    """An ANEOS or SESAME id is named (not run or drawn as another material); colours and iron by family."""
+    from taichi_sph.eos.materials import check_implemented, colour_family, describe_id, iron_ids
+
+    assert describe_id(400) == "ANEOS forsterite (400)" and describe_id(301) == "SESAME basalt (301)"
+    assert describe_id(101) == "Tillotson granite (101)" and describe_id(7) == "unknown id 7"
+    assert colour_family(400) == "rock" and colour_family(104) == "water" and colour_family(7) is None
+    assert set(iron_ids()) >= {100, 300, 401, 402, 901} and 101 not in iron_ids()
+    with pytest.raises(ValueError, match="ANEOS forsterite \\(400\\)"):
+        check_implemented([101, 400], "ic.hdf5")
+    check_implemented([100, 101, 104], "ic.hdf5")
 
 
 def test_constructor_validation():

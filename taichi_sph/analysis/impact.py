@@ -49,12 +49,13 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from taichi_sph.eos.materials import iron_ids
 from taichi_sph.units import L_EM, M_EARTH, M_MOON, R_EARTH, UnitSystem
 
 PLANET, DISK, ESCAPING = 0, 1, 2
 
 #: Default material ids counted as iron (100 is SWIFT's Tillotson iron).
-DEFAULT_IRON_IDS = (100, 110)
+DEFAULT_IRON_IDS = iron_ids()
 
 _POT_SAMPLE = 1024  # particles at which the potential is evaluated for the initial centre
 _POT_SOURCES = 16384  # particles whose gravity enters that potential (mass rescaled)

@@ -1,16 +1,17 @@
-"""Tillotson material parameters (SI) and their material ids.
+"""The material registry: SWIFT's material ids, and the Tillotson parameters (SI) of those implemented.
 
-Every row of PHYSICS.md section 6 is here, in SI units:
+Every Tillotson row of docs/physics.md section 6 is here, in SI units:
 ``rho0`` kg/m^3, ``A`` and ``B`` Pa, ``a``, ``b``, ``alpha``, ``beta`` dimensionless,
 ``E0``, ``E_iv``, ``E_cv`` J/kg, ``C_V`` J/(kg K).
 
 Material ids
 ------------
-SWIFT and WoMa number materials as ``type * 100 + index`` with type 1 = Tillotson, and
-use 100 Til_iron, 101 Til_granite, 102 Til_water, 103 Til_basalt.  The Melosh (1989) /
-SWIFT parameter sets carry exactly those ids so SWIFT/WoMa initial conditions and
-snapshots load unchanged.  The further ids are this package's own, still in the
-Tillotson 1xx block:
+SWIFT and WoMa number materials as ``type * 100 + index`` (SWIFT's
+src/equation_of_state/planetary/equation_of_state.h): Tillotson 1xx, Hubbard &
+MacFarlane (1980) 2xx, SESAME 3xx, ANEOS 4xx, and 9xx for custom materials.
+The Tillotson sets SWIFT has carry exactly its ids, so SWIFT/WoMa initial
+conditions and snapshots load unchanged; the sets SWIFT lacks take ids in the
+private 9xx range:
 
 =====  ================  ==================================================
 id     name              parameter source
@@ -19,14 +20,15 @@ id     name              parameter source
 101    granite           Melosh (1989), as in SWIFT/WoMa Til_granite
 102    water             SWIFT/WoMa Til_water
 103    basalt            Benz & Asphaug (1999), as in SWIFT/WoMa Til_basalt
-104    dunite            Marinova et al. (2011) olivine/dunite
-105    ice               Benz & Asphaug (1999) water ice
-110    iron_benz         Benz, Slattery & Cameron (1987) iron
-111    granite_benz      Benz, Slattery & Cameron (1986) granite
+104    ice               Benz & Asphaug (1999) water ice, as SWIFT/WoMa Til_ice
+900    dunite            Marinova et al. (2011) olivine/dunite (not in SWIFT)
+901    iron_benz         Benz, Slattery & Cameron (1987) iron (not in SWIFT)
+902    granite_benz      Benz, Slattery & Cameron (1986) granite (not in SWIFT)
 =====  ================  ==================================================
 
-(104/105 may collide with ids a future SWIFT release assigns; 110+ keep the
-Benz et al. variants apart from anything SWIFT defines below 110.)
+:data:`SWIFT_MATERIALS` names every id SWIFT defines, also of the families
+this code does not implement (HM80, SESAME, ANEOS), so that an IC using one
+is refused with the material's name rather than run or drawn as something else.
 
 alpha / beta convention
 -----------------------
@@ -100,19 +102,19 @@ _TABLE = (
                       4.87e8, 4.72e6, 1.82e7, 790.0,
                       "Benz & Asphaug (1999) Icarus 142, 5, Table II; SWIFT/WoMa Til_basalt",
                       ("til_basalt",)),
-    TillotsonMaterial("dunite", 104, 3500.0, 1.31e11, 4.9e10, 0.5, 1.4, 5.0, 5.0,
+    TillotsonMaterial("dunite", 900, 3500.0, 1.31e11, 4.9e10, 0.5, 1.4, 5.0, 5.0,
                       5.5e8, 4.5e6, 1.45e7, 790.0,
                       "Marinova, Aharonson & Asphaug (2011) Icarus 211, 960 (olivine/dunite); "
                       "C_V assumed (see module docstring)",
                       ("olivine", "til_dunite")),
-    TillotsonMaterial("ice", 105, 917.0, 9.47e9, 9.47e9, 0.3, 0.1, 10.0, 5.0,
+    TillotsonMaterial("ice", 104, 917.0, 9.47e9, 9.47e9, 0.3, 0.1, 10.0, 5.0,
                       1.0e7, 7.73e5, 3.04e6, 2093.0,
                       "Benz & Asphaug (1999) Icarus 142, 5, Table II (water ice)",
                       ("water_ice", "til_ice")),
-    TillotsonMaterial("iron_benz", 110, 7860.0, 1.279e11, 1.05e11, 0.5, 1.5, 5.0, 5.0,
+    TillotsonMaterial("iron_benz", 901, 7860.0, 1.279e11, 1.05e11, 0.5, 1.5, 5.0, 5.0,
                       9.5e6, 1.42e6, 8.45e6, 449.0,
                       "Benz, Slattery & Cameron (1987) Icarus 71, 30", ()),
-    TillotsonMaterial("granite_benz", 111, 2700.0, 1.8e10, 1.8e10, 0.5, 1.3, 5.0, 5.0,
+    TillotsonMaterial("granite_benz", 902, 2700.0, 1.8e10, 1.8e10, 0.5, 1.3, 5.0, 5.0,
                       1.6e7, 3.5e6, 1.8e7, 790.0,
                       "Benz, Slattery & Cameron (1986) Icarus 66, 515", ()),
 )
@@ -123,6 +125,55 @@ _ALIASES: dict[str, TillotsonMaterial] = {
     **{m.name: m for m in _TABLE},
     **{alias: m for m in _TABLE for alias in m.aliases},
 }
+
+
+#: Every material id SWIFT defines: id -> (SWIFT's name, EOS family, colour family).
+SWIFT_MATERIALS: dict[int, tuple[str, str, str]] = {
+    100: ("Til_iron", "Tillotson", "iron"), 101: ("Til_granite", "Tillotson", "rock"),
+    102: ("Til_water", "Tillotson", "water"), 103: ("Til_basalt", "Tillotson", "rock"),
+    104: ("Til_ice", "Tillotson", "water"),
+    200: ("HM80_HHe", "HM80", "H-He"), 201: ("HM80_ice", "HM80", "water"), 202: ("HM80_rock", "HM80", "rock"),
+    300: ("SESAME_iron", "SESAME", "iron"), 301: ("SESAME_basalt", "SESAME", "rock"),
+    302: ("SESAME_water", "SESAME", "water"), 303: ("SS08_water", "SESAME", "water"),
+    304: ("AQUA", "SESAME", "water"), 305: ("CMS19_H", "SESAME", "H-He"), 306: ("CMS19_He", "SESAME", "H-He"),
+    307: ("CD21_HHe", "SESAME", "H-He"),
+    400: ("ANEOS_forsterite", "ANEOS", "rock"), 401: ("ANEOS_iron", "ANEOS", "iron"),
+    402: ("ANEOS_Fe85Si15", "ANEOS", "iron"),
+}
+#: Colour family of this code's own (9xx) materials.
+_OWN_FAMILY = {900: "rock", 901: "iron", 902: "rock"}
+
+
+def describe_id(mat_id: int) -> str:
+    """A material id in words: 'ANEOS forsterite (400)', 'Tillotson granite (101)', 'unknown id 7'."""
+    mat_id = int(mat_id)
+    if mat_id in BY_ID:
+        return f"Tillotson {BY_ID[mat_id].name} ({mat_id})"
+    if mat_id in SWIFT_MATERIALS:
+        name, family, _ = SWIFT_MATERIALS[mat_id]
+        return f"{family} {name.split('_', 1)[-1]} ({mat_id})"
+    return f"unknown id {mat_id}"
+
+
+def colour_family(mat_id: int) -> str | None:
+    """'iron', 'rock', 'water' or 'H-He' for a known id (for pictures), else None."""
+    mat_id = int(mat_id)
+    if mat_id in SWIFT_MATERIALS:
+        return SWIFT_MATERIALS[mat_id][2]
+    return _OWN_FAMILY.get(mat_id)
+
+
+def iron_ids() -> tuple[int, ...]:
+    """Ids of iron (and iron-alloy) materials: the core material of the impact analysis."""
+    return tuple(sorted(i for i in set(SWIFT_MATERIALS) | set(_OWN_FAMILY) if colour_family(i) == "iron"))
+
+
+def check_implemented(ids, where: str) -> None:
+    """ValueError naming each id that this code has no EOS for (with its family when SWIFT defines it)."""
+    missing = sorted(set(int(i) for i in ids) - set(BY_ID))
+    if missing:
+        raise ValueError(f"{where}: MaterialIDs {', '.join(describe_id(i) for i in missing)}: no equation of state "
+                         f"for them here (implemented: {_allowed()})")
 
 
 def names() -> tuple[str, ...]:

@@ -160,7 +160,7 @@ def settled_planet(mass_earth, core_fraction, *, n, kernel="cubic_spline", progr
     from ..io.snapshot import write_snapshot
 
     args = dict(mass_earth=mass_earth, core_fraction=core_fraction, n=n, kernel=kernel,
-                precision=backend.current().precision, version=4, **kw)
+                precision=backend.current().precision, version=5, **kw)
     path = backend.cache_dir() / "bodies" / f"planet_{_cache_key(args)}.hdf5"
     if path.exists():
         return load_body(path)

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from taichi_sph.eos.materials import colour_family, describe_id
 from taichi_sph.io.snapshot import Snapshot, list_snapshots, read_snapshot
 from taichi_sph.units import R_EARTH
 
@@ -48,21 +49,10 @@ BACKGROUND = "#0c0c12"
 VTK_FONT_FILE = 4  # vtkTextProperty font family "file" (vtkTextProperty.SetFontFamily(VTK_FONT_FILE))
 TEXT_COLOR = "#f0f0f0"
 
-#: Material family per SWIFT material id (type * 100 + unit): Tillotson 1xx, HM80 2xx, ANEOS 3xx, SESAME 4xx.
-_FAMILY = {
-    100: "iron", 110: "iron", 301: "iron", 302: "iron", 400: "iron",
-    101: "granite", 111: "granite",
-    103: "basalt", 401: "basalt",
-    104: "dunite", 300: "forsterite",
-    102: "water", 105: "ice", 201: "ice", 402: "water", 403: "water",
-    200: "H-He", 202: "rock",
-}
 #: Colour per (origin, family): the target warm/grey, the impactor blue; families not listed use ``_OTHER``.
 _PALETTE = {
-    0: {"iron": "#8a8a8a", "granite": "#f08a24", "basalt": "#c0502a", "dunite": "#d9a441",
-        "forsterite": "#d9a441", "rock": "#f08a24", "water": "#3b6fd1", "ice": "#3b6fd1", "H-He": "#e3c98b"},
-    1: {"iron": "#5d7ea8", "granite": "#9fdcf7", "basalt": "#5fb8d9", "dunite": "#bfe8ff",
-        "forsterite": "#bfe8ff", "rock": "#9fdcf7", "water": "#a48be8", "ice": "#a48be8", "H-He": "#d8f0ff"},
+    0: {"iron": "#8a8a8a", "rock": "#f08a24", "water": "#3b6fd1", "H-He": "#e3c98b"},
+    1: {"iron": "#5d7ea8", "rock": "#9fdcf7", "water": "#a48be8", "H-He": "#d8f0ff"},
 }
 _OTHER = ("#e8d44d", "#c77ddb", "#6fcf6f", "#ff6f91", "#56d6c2", "#b0b0ff")
 _ORIGIN_NAME = {0: "target", 1: "impactor"}
@@ -227,15 +217,6 @@ def _auto_clim(v: np.ndarray, log: bool) -> tuple[float, float]:
     return lo, hi
 
 
-def _material_names() -> dict[int, str]:
-    try:
-        from taichi_sph.eos.materials import BY_ID
-
-        return {mid: m.name for mid, m in BY_ID.items()}
-    except Exception:  # the palette works without the EOS package
-        return {}
-
-
 def _categories(snap: Snapshot, color: str) -> tuple[np.ndarray, list[tuple[str, str]]]:
     """Per-particle RGB (uint8) and legend entries ``(label, colour)`` for material or origin colouring."""
     from matplotlib.colors import to_rgb
@@ -249,19 +230,18 @@ def _categories(snap: Snapshot, color: str) -> tuple[np.ndarray, list[tuple[str,
         codes = origin
     else:
         mat = np.asarray(snap.particles.get("MaterialIDs", np.full(n, -1)), dtype=np.int64)
-        names = _material_names()
         pairs, codes = np.unique(np.stack([origin, mat], axis=1), axis=0, return_inverse=True)
         codes = codes.ravel()
         table = {}
         n_other = 0
         for k, (o, m) in enumerate(pairs.tolist()):
-            family = _FAMILY.get(m)
+            family = colour_family(m)
             colour = _PALETTE.get(o, {}).get(family) if family else None
             if colour is None:
                 colour = _OTHER[n_other % len(_OTHER)]
                 n_other += 1
             body = _ORIGIN_NAME.get(o, f"body {o}")
-            what = "all" if m < 0 else f"{names.get(m, family or 'material')} ({m})"
+            what = "all" if m < 0 else describe_id(m)
             table[k] = (f"{body} {what}", colour)
     lut = {k: np.round(np.array(to_rgb(c)) * 255).astype(np.uint8) for k, (_, c) in table.items()}
     rgb = np.zeros((n, 3), dtype=np.uint8)
