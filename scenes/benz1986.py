@@ -5,7 +5,7 @@ impactor of ``mass_ratio`` times its mass. Both bodies are hydrostatic Tillotson
 planets (30% iron by mass, isothermal at 2000 K: molten, as most of the seed's
 runs started), settled before the impact and cached.
 
-What the seed does not state and this scene assumes (PHYSICS.md section 9):
+What the seed does not state and this scene assumes (docs/physics.md section 9):
 the target has one Earth mass (the series models the proto-Earth at about the
 present mass); the bodies start 1 h before contact on the two-body orbit with
 zero speed at infinity (Cameron 1997, paper VI: runs "started with zero velocity

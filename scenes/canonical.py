@@ -2,7 +2,7 @@
 
 Target 0.887 M_E and impactor 0.133 M_E, both 30% iron / 70% granite (Tillotson),
 impact angle 45 degrees (b = sin 45), contact speed equal to the mutual escape
-speed, starting 1 h before contact (PHYSICS.md section 9).
+speed, starting 1 h before contact (docs/physics.md section 9).
 """
 import math
 

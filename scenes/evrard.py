@@ -1,7 +1,7 @@
 """Evrard (1988) collapse: an initially cold, self-gravitating gas sphere falls in and bounces.
 
 Reference: A. E. Evrard, MNRAS 235, 911 (1988); also Hernquist & Katz
-(1989, ApJS 70, 419) and Springel (2005, MNRAS 364, 1105), PHYSICS.md
+(1989, ApJS 70, 419) and Springel (2005, MNRAS 364, 1105), docs/physics.md
 sec. 8. Units: dimensionless, G = M = R = 1; time in units of sqrt(R^3 / (G M))
 (the collapse and bounce happen around t ~ 1; the usual plots run to t = 3).
 

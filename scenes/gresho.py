@@ -3,7 +3,7 @@
 Reference: P. M. Gresho & S. T. Chan, Int. J. Numer. Meth. Fluids 11, 621
 (1990); compressible form (rho = 1, gamma = 5/3) as in Liska & Wendroff (2003)
 and Springel (2010, MNRAS 401, 791); the exact (steady) solution is
-:func:`taichi_sph.analysis.exact.gresho_solution` (PHYSICS.md sec. 8). Units:
+:func:`taichi_sph.analysis.exact.gresho_solution` (docs/physics.md sec. 8). Units:
 dimensionless; one rotation of the peak (r = 0.2, v_phi = 1) takes 2 pi 0.2 ~ 1.26.
 
 Set-up: a square lattice of n x n equal-mass particles in the periodic unit

@@ -1,7 +1,7 @@
 """Noh (1987) implosion: cold gas streaming radially inwards, checked against the exact solution.
 
 Reference: W. F. Noh, J. Comput. Phys. 72, 78 (1987); the exact solution is
-:func:`taichi_sph.analysis.exact.noh_solution` (PHYSICS.md sec. 8). Units:
+:func:`taichi_sph.analysis.exact.noh_solution` (docs/physics.md sec. 8). Units:
 dimensionless (rho0 = 1, v0 = 1).
 
 Set-up: particles on a cubic (dim = 3, default) or square (dim = 2) lattice of

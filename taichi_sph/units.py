@@ -17,10 +17,10 @@ from functools import lru_cache
 import pint
 
 G_SI = 6.67430e-11  # m^3 kg^-1 s^-2, CODATA 2018
-M_EARTH = 5.9724e24  # kg (NASA Earth fact sheet; PHYSICS.md section 9)
+M_EARTH = 5.9724e24  # kg (NASA Earth fact sheet; docs/physics.md section 9)
 R_EARTH = 6.3710e6  # m, mean radius
 M_MOON = 7.342e22  # kg
-L_EM = 3.5e34  # kg m^2/s, angular momentum of the Earth-Moon system (PHYSICS.md section 9)
+L_EM = 3.5e34  # kg m^2/s, angular momentum of the Earth-Moon system (docs/physics.md section 9)
 
 
 @lru_cache(maxsize=1)

@@ -1,6 +1,6 @@
 """Tests of the exact solutions in taichi_sph.analysis.exact (pure numpy/scipy; no Taichi needed).
 
-Reference values: PHYSICS.md sec. 8 (Sod table, Sedov xi0, Noh, Gresho) and
+Reference values: docs/physics.md sec. 8 (Sod table, Sedov xi0, Noh, Gresho) and
 Toro (2009), Table 4.3 (exact star states of his tests 1-5).
 """
 import math
@@ -28,7 +28,7 @@ from taichi_sph.analysis.exact import sedov as sedov_mod
 
 SOD = (1.0, 1.0, 0.0, 0.125, 0.1, 0.0)  # rho_l, p_l, v_l, rho_r, p_r, v_r
 
-# PHYSICS.md sec. 8: p*, u*, rho*_L, rho*_R, shock speed, rarefaction head, tail
+# docs/physics.md sec. 8: p*, u*, rho*_L, rho*_R, shock speed, rarefaction head, tail
 SOD_TABLE = {
     1.4: (0.30313, 0.92745, 0.42632, 0.26557, 1.75216, -1.18322, -0.07027),
     5.0 / 3.0: (0.29395, 0.84119, 0.47969, 0.22981, 1.84447, -1.29099, -0.16940),
@@ -224,7 +224,7 @@ def test_invalid_input():
 # Sedov-Taylor
 # ---------------------------------------------------------------------------
 
-# PHYSICS.md sec. 8
+# docs/physics.md sec. 8
 XI0_TABLE = {(3, 5.0 / 3.0): 1.15167, (3, 1.4): 1.03278,
              (2, 5.0 / 3.0): 1.15379, (2, 1.4): 1.00402,
              (1, 5.0 / 3.0): 1.18373, (1, 1.4): 0.97545}
@@ -276,7 +276,7 @@ def test_sedov_profile_mass_energy_and_shock_state(dim, gamma):
     swept = rho0 * _sigma(dim) * R**dim / dim
     assert mass == pytest.approx(swept, rel=1e-6)
     assert energy == pytest.approx(E, rel=1e-6)
-    # strong-shock state just inside R (PHYSICS.md sec. 8), ambient just outside
+    # strong-shock state just inside R (docs/physics.md sec. 8), ambient just outside
     Rdot = 2.0 * R / ((dim + 2.0) * t)
     s = sedov_profile(np.array([R * (1.0 - 1e-10), R * (1.0 + 1e-10)]), t, E, rho0, gamma, dim)
     assert s["rho"][0] == pytest.approx((gamma + 1.0) / (gamma - 1.0) * rho0, rel=1e-7)

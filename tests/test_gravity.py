@@ -1,6 +1,6 @@
 """Direct-summation softened self-gravity (taichi_sph.gravity).
 
-Closed forms and test values: PHYSICS.md sec. 3 (Hernquist & Katz 1989; Price &
+Closed forms and test values: docs/physics.md sec. 3 (Hernquist & Katz 1989; Price &
 Monaghan 2007 for the cubic spline; Wood 1981 / Benz 1986 for the exponential
 kernel). Tolerances follow the running precision (TAICHI_SPH_PRECISION).
 """
@@ -61,7 +61,7 @@ def _load(field, values, n_cap):
 
 
 # --------------------------------------------------------------------------
-# Closed forms (numpy) against PHYSICS.md sec. 3 test values and quadrature
+# Closed forms (numpy) against docs/physics.md sec. 3 test values and quadrature
 # --------------------------------------------------------------------------
 
 
@@ -84,7 +84,7 @@ def test_exponential_closed_form_values():
 def test_softened_forms_match_their_kernels_by_quadrature():
     """f = M(<q)/q^2 with M from integrating 4 pi r^2 W, and psi = -int_q^inf f (force = -dphi/dr)."""
     q = np.linspace(0.0, 2.0, 200001)
-    w_cs = np.where(q < 1, 1 - 1.5 * q**2 + 0.75 * q**3, 0.25 * (2 - q) ** 3) / np.pi  # PHYSICS.md sec. 2
+    w_cs = np.where(q < 1, 1 - 1.5 * q**2 + 0.75 * q**3, 0.25 * (2 - q) ** 3) / np.pi  # docs/physics.md sec. 2
     dm = 4 * np.pi * q**2 * w_cs
     mass = np.concatenate([[0.0], np.cumsum(0.5 * (dm[1:] + dm[:-1]) * np.diff(q))])
     assert mass[-1] == pytest.approx(1.0, abs=1e-9)
@@ -95,7 +95,7 @@ def test_softened_forms_match_their_kernels_by_quadrature():
     np.testing.assert_allclose(cubic_spline_psi(q), -0.5 - tail, atol=1e-9)  # psi(2) = -1/2
 
     x = np.linspace(0.0, 40.0, 400001)
-    dm = 4 * np.pi * x**2 * np.exp(-x) / (8 * np.pi)  # Wood (1981) kernel, PHYSICS.md sec. 2
+    dm = 4 * np.pi * x**2 * np.exp(-x) / (8 * np.pi)  # Wood (1981) kernel, docs/physics.md sec. 2
     mass = np.concatenate([[0.0], np.cumsum(0.5 * (dm[1:] + dm[:-1]) * np.diff(x))])
     np.testing.assert_allclose(exponential_mass_fraction(x), mass, atol=1e-9)
     g = exponential_mass_fraction(x[1:]) / x[1:] ** 2
@@ -149,7 +149,7 @@ def test_taichi_cubic_spline_funcs():
     soft = CubicSplineSoftening()
     np.testing.assert_allclose(g, soft.accel_over_r_np(q * h, h), rtol=rtol)
     np.testing.assert_allclose(p, soft.potential_np(q * h, h), rtol=rtol)
-    # PHYSICS.md test values through the Taichi path: f = accel_over_r * h^2 r, psi = potential * h
+    # docs/physics.md test values through the Taichi path: f = accel_over_r * h^2 r, psi = potential * h
     np.testing.assert_allclose((g * h**2 * q * h)[[2, 4, 5]], [0.37165, 0.633333, 0.426620], atol=2e-6)
     np.testing.assert_allclose((p * h)[[0, 4, 5]], [-1.4, -0.933333, -0.664931], atol=2e-6)
     assert g[0] == pytest.approx(4 / 3 / h**3, rel=rtol)  # finite at r = 0
@@ -165,7 +165,7 @@ def test_taichi_exponential_funcs():
     rtol = 3e-14 if _f64() else 2e-6
     np.testing.assert_allclose(g[1:], s_ref / h**3, rtol=rtol)
     np.testing.assert_allclose(p[1:], -t_ref / h, rtol=rtol)
-    # PHYSICS.md test values: M/m = accel_over_r r^3; phi(1) h / (G m) = -0.4481808
+    # docs/physics.md test values: M/m = accel_over_r r^3; phi(1) h / (G m) = -0.4481808
     mass = g * (x * h) ** 3
     np.testing.assert_allclose(mass[[7, 9, 10]], [0.0803014, 0.3233236, 0.8753480], atol=1e-6)
     assert p[7] * h == pytest.approx(-0.4481808, abs=1e-6)

@@ -11,7 +11,7 @@ from taichi_sph.ic.lattice import cubic_lattice
 from taichi_sph.units import PLANETARY, R_EARTH
 
 G = PLANETARY.G  # Earth masses, Earth radii, hours
-CANON = dict(M_t=0.887, M_i=0.133, R_t=1.0, R_i=0.566)  # PHYSICS.md sec. 9
+CANON = dict(M_t=0.887, M_i=0.133, R_t=1.0, R_i=0.566)  # docs/physics.md sec. 9
 D_C = CANON["R_t"] + CANON["R_i"]
 V_ESC = math.sqrt(2 * G * (CANON["M_t"] + CANON["M_i"]) / D_C)
 
@@ -120,7 +120,7 @@ def test_forward_integration_reaches_contact_as_asked(name):
 
 
 def test_canonical_case_start_distance():
-    """PHYSICS.md sec. 9: b = sin 45, v_contact = v_esc, start 1 h before contact."""
+    """docs/physics.md sec. 9: b = sin 45, v_contact = v_esc, start 1 h before contact."""
     g = impact_initial_conditions(**CANON, b=math.sin(math.radians(45.0)),
                                   v_contact_over_vesc=1.0, t_before=1.0, G=G)
     v_unit_kms = PLANETARY.velocity / 1e3

@@ -28,7 +28,7 @@ DERIV_MATS = ("granite", "iron", "basalt", "dunite", "ice", "water", "iron_benz"
 
 # ----------------------------------------------------------- independent reference (numpy)
 def ref_parts(m, rho, u):
-    """PHYSICS.md section 6 / Melosh (1989) P_c, P_e and the closed-form c_c^2, c_e^2."""
+    """docs/physics.md section 6 / Melosh (1989) P_c, P_e and the closed-form c_c^2, c_e^2."""
     eta = rho / m.rho0
     mu = eta - 1.0
     nu = 1.0 / eta - 1.0
@@ -48,7 +48,7 @@ def ref_parts(m, rho, u):
 
 
 def regime(m, rho, u):
-    """0 compressed/cold, 1 hybrid, 2 hot expanded (PHYSICS.md section 6)."""
+    """0 compressed/cold, 1 hybrid, 2 hot expanded (docs/physics.md section 6)."""
     hot = (rho < m.rho0) & (u > m.E_cv)
     hyb = (rho < m.rho0) & (u >= m.E_iv) & (u <= m.E_cv)
     return np.where(hot, 2, np.where(hyb, 1, 0))
@@ -138,7 +138,7 @@ def test_reference_state(name):
 
 def test_granite_reference_sound_speed():
     _, c = evaluate("granite", [2680.0], [0.0])
-    assert c[0] == pytest.approx(2591.6, abs=0.05)  # PHYSICS.md section 6
+    assert c[0] == pytest.approx(2591.6, abs=0.05)  # docs/physics.md section 6
 
 
 @f64_only
@@ -180,7 +180,7 @@ def test_continuity_at_Eiv_Ecv(name):
 def test_soundspeed_is_thermodynamic_derivative():
     """c^2 = (dP/drho)_u + (P/rho^2)(dP/du)_rho to 1e-6 relative, in each regime, away from
     the floor c^2 = A/rho0.  In the hybrid band this holds for hybrid_soundspeed="exact"
-    (the default "interpolate" is PHYSICS.md's interpolated c^2; its deviation is printed)."""
+    (the default "interpolate" is docs/physics.md's interpolated c^2; its deviation is printed)."""
     counts = {"compressed": 0, "cold expanded": 0, "hybrid": 0, "hot expanded": 0}
     worst_interp = 0.0
     for name in DERIV_MATS:

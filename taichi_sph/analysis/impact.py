@@ -1,13 +1,13 @@
 """Post-impact classification of particles: planet, disk, escaping (Canup 2004 style).
 
-The seed (Benz 1986, ``/work/shared/seed``) reports, for each giant-impact run, the
+The seed (Benz 1986) reports, for each giant-impact run, the
 mass left in orbit (a disk, "more than 1.5 moon masses" for mass ratios 0.12-0.16),
 the mass escaping "in form of high velocity jets", the iron content of the orbiting
 material ("very small"), the share of the orbiting mass that comes from the impactor
 ("most (90%)") and a self-gravitating clump in orbit of "exactly a moon mass" for
 M_imp/M_target = 0.14. This module measures those quantities from one snapshot
 (positions, velocities, masses, material ids and origin flags), following the
-iterative classification of Canup (2004, Icarus 168, 433; PHYSICS.md section 9;
+iterative classification of Canup (2004, Icarus 168, 433; docs/physics.md section 9;
 the details of her scheme are "unchecked" there and the choices below are ours):
 
 1. *Initial planet.* The centre is the particle of minimum gravitational potential
@@ -414,7 +414,7 @@ def impact_metrics(result: ImpactResult, units: UnitSystem) -> dict:
 
     Masses in lunar masses (M_MOON = 7.342e22 kg) except ``planet_mass_earth``
     (M_EARTH), ``planet_radius_earth`` in R_EARTH, angular momentum in
-    L_EM = 3.5e34 kg m^2/s (PHYSICS.md section 9). Fractions are mass fractions of the
+    L_EM = 3.5e34 kg m^2/s (docs/physics.md section 9). Fractions are mass fractions of the
     disk; they are None where undefined (no disk, or no material/origin data).
     Benz (1986) reports >1.5 lunar masses in orbit for mass ratios 0.12-0.16, an
     iron-poor disk, ~90% impactor material in orbit and a ~1 lunar-mass clump.

@@ -40,8 +40,8 @@ Tillotson library); for the Benz granite and iron alpha = beta = 5, so the swap 
 immaterial there.  It matters only for ice and water (alpha = 10, beta = 5), whose
 values are given here in the Melosh/SWIFT convention.
 
-Heat capacities (PHYSICS.md section 6, as used by WoMa): 449 iron, 790 granite and
-basalt, 4186 water, 2093 ice J/(kg K).  PHYSICS.md gives none for dunite: 790 J/(kg K),
+Heat capacities (docs/physics.md section 6, as used by WoMa): 449 iron, 790 granite and
+basalt, 4186 water, 2093 ice J/(kg K).  docs/physics.md gives none for dunite: 790 J/(kg K),
 the value used for the other silicates, is *assumed* here (measured olivine is nearer
 800-1200 J/(kg K) between 300 K and its Dulong-Petit limit); temperatures of dunite are
 therefore a rough estimate.

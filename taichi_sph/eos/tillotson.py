@@ -1,7 +1,7 @@
 """Tillotson (1962) equation of state, in the form of Melosh (1989, Impact Cratering,
 Appendix II) as implemented by SWIFT, Phantom and the Reinhardt & Stadel library.
 
-Notation (PHYSICS.md section 6): ``eta = rho/rho0``, ``mu = eta - 1``, ``nu = 1/eta - 1``,
+Notation (docs/physics.md section 6): ``eta = rho/rho0``, ``mu = eta - 1``, ``nu = 1/eta - 1``,
 ``omega = u/(E0 eta^2) + 1``.
 
 * compressed (rho >= rho0) or cold expanded (rho < rho0, u < E_iv)  [Melosh 1989 eq. AII-4]
@@ -13,10 +13,10 @@ Notation (PHYSICS.md section 6): ``eta = rho/rho0``, ``mu = eta - 1``, ``nu = 1/
 
 Sound speed.  In the compressed/cold and hot branches ``c^2 = (dP/drho)_u +
 (P/rho^2)(dP/du)_rho`` is evaluated from the analytic partial derivatives of P_c and
-P_e; this equals the closed forms c_c^2 and c_e^2 of PHYSICS.md section 6 (checked by
+P_e; this equals the closed forms c_c^2 and c_e^2 of docs/physics.md section 6 (checked by
 the tests to 1e-12).  In the hybrid band two choices exist (``hybrid_soundspeed``):
 
-* ``"interpolate"`` (default; PHYSICS.md, SWIFT, Reinhardt & Stadel): the same linear
+* ``"interpolate"`` (default; docs/physics.md, SWIFT, Reinhardt & Stadel): the same linear
   interpolation in u applied to c^2.  c is continuous at E_iv and E_cv, but inside the
   band it is *not* the thermodynamic derivative of the interpolated P (the term
   ``(P/rho^2)(P_e - P_c)/(E_cv - E_iv)`` and the P vs P_x weights are missing).
@@ -44,7 +44,7 @@ gives NaN for P and c.
 
 Temperature estimate (as in WoMa, Ruiz-Bonilla et al. 2021): ``T = (u - u_cold(rho))/C_V``
 clipped at 0, with the cold curve ``u_cold`` the T = 0 isentrope
-``du/drho = P(rho, u)/rho^2`` from ``u(rho0) = 0`` (PHYSICS.md section 6).  Above rho0
+``du/drho = P(rho, u)/rho^2`` from ``u(rho0) = 0`` (docs/physics.md section 6).  Above rho0
 the compressed branch applies; below rho0 the integrand is taken as max(P, 0) (WoMa's
 P_min = 0: no tension in the cold curve), so ``u_cold = 0`` for ``rho <= rho0``.  The
 curve is precomputed on the host (scipy RK45, rtol 1e-11) on a grid uniform in
@@ -91,7 +91,7 @@ def compressed_pressure_si(m: TillotsonMaterial, rho, u):
 def cold_curve_si(m: TillotsonMaterial, eta_max: float = ETA_TABLE_MAX, n: int = N_TABLE):
     """Cold specific energy u_cold (J/kg) on ``eta = exp(linspace(0, ln eta_max, n))``.
 
-    Integrates du/deta = P_c(rho, u)/(rho0 eta^2) (i.e. du = P drho/rho^2, PHYSICS.md
+    Integrates du/deta = P_c(rho, u)/(rho0 eta^2) (i.e. du = P drho/rho^2, docs/physics.md
     section 6) from u(1) = 0 with scipy's RK45.  Returns (eta, u_cold, g) with
     g = u_cold/(ln eta)^2, the interpolated quantity.
     """

@@ -2,7 +2,7 @@
 
 Following Benz (1986) each particle is a mass distribution shaped like its SPH
 kernel, so particle i feels ``G M_j(r_ij) / r_ij^2`` from particle j, where
-``M_j(r)`` is j's mass inside radius r (PHYSICS.md sections 1 and 3).
+``M_j(r)`` is j's mass inside radius r (docs/physics.md sections 1 and 3).
 
 Every softening here is a small class with
 
@@ -32,10 +32,10 @@ References
 ----------
 * Cubic spline (M4, Monaghan & Lattanzio 1985) mass distribution:
   Hernquist & Katz (1989, ApJS 70, 419), Price & Monaghan (2007, MNRAS 374,
-  1347); closed forms f(q), psi(q) as listed in PHYSICS.md sec. 3.
+  1347); closed forms f(q), psi(q) as listed in docs/physics.md sec. 3.
 * Exponential kernel W = e^-x / (8 pi h^3), x = r/h (Wood 1981; Benz 1986):
   M(r)/m = 1 - e^-x (1 + x + x^2/2), phi = -(G m / r)(1 - e^-x (1 + x/2)),
-  phi(0) = -G m / (2 h) (PHYSICS.md sec. 3).
+  phi(0) = -G m / (2 h) (docs/physics.md sec. 3).
 """
 # (no "from __future__ import annotations": Taichi 1.7 needs real annotation objects)
 
@@ -58,7 +58,7 @@ __all__ = [
 ]
 
 # --------------------------------------------------------------------------
-# Cubic spline (Hernquist & Katz 1989; Price & Monaghan 2007; PHYSICS.md sec. 3)
+# Cubic spline (Hernquist & Katz 1989; Price & Monaghan 2007; docs/physics.md sec. 3)
 # g = -(G m / h^2) f(q) r_hat, phi = (G m / h) psi(q), q = r / h, support 2h:
 #   0<=q<1: f = 4/3 q - 6/5 q^3 + 1/2 q^4
 #           psi = 2/3 q^2 - 3/10 q^4 + 1/10 q^5 - 7/5
@@ -71,7 +71,7 @@ __all__ = [
 
 
 def cubic_spline_f(q):
-    """Price & Monaghan (2007) / PHYSICS.md sec. 3 force shape f(q) (numpy, float64)."""
+    """Price & Monaghan (2007) / docs/physics.md sec. 3 force shape f(q) (numpy, float64)."""
     q = np.asarray(q, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         inner = q * (4.0 / 3.0 + q * q * (-1.2 + 0.5 * q))
@@ -81,7 +81,7 @@ def cubic_spline_f(q):
 
 
 def cubic_spline_psi(q):
-    """Price & Monaghan (2007) / PHYSICS.md sec. 3 potential shape psi(q) (numpy, float64)."""
+    """Price & Monaghan (2007) / docs/physics.md sec. 3 potential shape psi(q) (numpy, float64)."""
     q = np.asarray(q, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         q2 = q * q
@@ -128,7 +128,7 @@ class CubicSplineSoftening(Softening):
     def pair(self, r, ir, ih, T: ti.template()):
         """(accel_over_r, potential) per unit G m from r, 1/r and 1/h, in float type ``T``.
 
-        Price & Monaghan (2007) / PHYSICS.md sec. 3 with accel_over_r =
+        Price & Monaghan (2007) / docs/physics.md sec. 3 with accel_over_r =
         (f(q)/q)/h^3 and potential = psi(q)/h; in 1 <= q < 2 the 1/(15 q^2) term
         of f becomes (1/15)/r^3 and the 1/(15 q) term of psi (1/15)/r. Written
         with selects (every branch is evaluated and blended) so the caller's
@@ -173,7 +173,7 @@ class CubicSplineSoftening(Softening):
 
     
 # --------------------------------------------------------------------------
-# Exponential kernel of Wood (1981), used by Benz (1986) (PHYSICS.md sec. 3).
+# Exponential kernel of Wood (1981), used by Benz (1986) (docs/physics.md sec. 3).
 # x = r/h:  M(r)/m = 1 - e^-x (1 + x + x^2/2)  (the regularised lower incomplete
 # gamma function P(3, x)), phi = -(G m / r) (1 - e^-x (1 + x/2)).
 #
@@ -308,13 +308,13 @@ def _exp_T_np(x):
 
 
 def exponential_mass_fraction(x):
-    """M(r)/m = 1 - e^-x (1 + x + x^2/2), x = r/h (Wood 1981 kernel; PHYSICS.md sec. 3)."""
+    """M(r)/m = 1 - e^-x (1 + x + x^2/2), x = r/h (Wood 1981 kernel; docs/physics.md sec. 3)."""
     x = np.asarray(x, dtype=np.float64)
     return x**3 * _exp_S_np(x)
 
 
 def exponential_psi(x):
-    """phi h / (G m) = -(1 - e^-x (1 + x/2)) / x, -1/2 at x = 0 (PHYSICS.md sec. 3)."""
+    """phi h / (G m) = -(1 - e^-x (1 + x/2)) / x, -1/2 at x = 0 (docs/physics.md sec. 3)."""
     return -_exp_T_np(x)
 
 
@@ -336,7 +336,7 @@ class ExponentialSoftening(Softening):
         """(accel_over_r, potential) per unit G m from r, 1/r and 1/h, in float type ``T``.
 
         accel_over_r = (M(r)/m)/r^3, potential = -(1 - e^-x (1 + x/2))/r
-        (PHYSICS.md sec. 3), by the Maclaurin series S(x)/h^3 and -T(x)/h below
+        (docs/physics.md sec. 3), by the Maclaurin series S(x)/h^3 and -T(x)/h below
         x_s, the closed forms up to x = 50 and Newton beyond. All three are
         evaluated and blended with selects, and e^-x comes from the
         vectorisable :func:`exp_neg`, so the caller's pair loop vectorises

@@ -19,7 +19,7 @@ contact (the impact parameter in units of R_t + R_i).  The mutual escape speed i
 
     v_esc = sqrt(2 G (M_t + M_i) / (R_t + R_i))                                (2)
 
-(PHYSICS.md sec. 9) and the energy integral (vis-viva; Murray & Dermott 1999 ch. 2)
+(docs/physics.md sec. 9) and the energy integral (vis-viva; Murray & Dermott 1999 ch. 2)
 gives the specific orbital energy of the relative orbit and the speed at infinity
 
     eps = v^2/2 - mu/|r| = (v_contact^2 - v_esc^2)/2,
@@ -126,7 +126,7 @@ def _exactly_one(**options):
 
 
 def mutual_escape_speed(M_t, M_i, R_t, R_i, G):
-    """Mutual escape speed v_esc = sqrt(2 G (M_t + M_i) / (R_t + R_i)) (PHYSICS.md sec. 9).
+    """Mutual escape speed v_esc = sqrt(2 G (M_t + M_i) / (R_t + R_i)) (docs/physics.md sec. 9).
 
     The relative speed at contact of two bodies that fell together from rest at infinity
     (energy integral, Murray & Dermott 1999 ch. 2).  Units: those of G, masses, radii.

@@ -1,7 +1,7 @@
 """M4 cubic spline (Monaghan & Lattanzio 1985, A&A 149, 135; the seed's second kernel).
 
 f(q) = 1 - 3/2 q^2 + 3/4 q^3 (0 <= q < 1); 1/4 (2 - q)^3 (1 <= q < 2); 0 beyond.
-sigma = 2/3, 10/(7 pi), 1/pi in 1, 2, 3 D (PHYSICS.md section 2).
+sigma = 2/3, 10/(7 pi), 1/pi in 1, 2, 3 D (docs/physics.md section 2).
 """
 import math
 

@@ -1,7 +1,7 @@
 """The exponential kernel of Wood (1981, MNRAS 194, 201), used for the seed's Moon runs.
 
 W(r, h) = e^{-r/h} / (8 pi h^3) in 3D (e^{-x}/(2 pi h^2) in 2D, e^{-x}/(2h) in 1D;
-PHYSICS.md section 2). Its support is infinite; here it is truncated at
+docs/physics.md section 2). Its support is infinite; here it is truncated at
 q = r/h < ``support`` (default 10) and renormalised so the truncated kernel still
 integrates to 1. The mass fraction the cut removes in 3D is
 e^{-q_c}(1 + q_c + q_c^2/2) (= 2.8e-3 at q_c = 10; 5.2e-4 at 12), and the

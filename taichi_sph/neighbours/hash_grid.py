@@ -173,7 +173,7 @@ class HashGrid:
 
     @ti.kernel
     def _scan(self):
-        # Serial exclusive prefix sum (TAICHI.md: ~3.5 ms for 262k buckets on the CPU).
+        # Serial exclusive prefix sum (~3.5 ms for 262k buckets on 2 CPU cores; Taichi's PrefixSumExecutor is CUDA/Vulkan only).
         ti.loop_config(serialize=True)
         for b in range(self.levels * self.table_size):
             if b == 0:

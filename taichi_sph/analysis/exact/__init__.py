@@ -1,4 +1,4 @@
-"""Exact / semi-analytic solutions of the verification problems (PHYSICS.md sec. 8).
+"""Exact / semi-analytic solutions of the verification problems (docs/physics.md sec. 8).
 
 Pure numpy (scipy.integrate for the Sedov energy integral and ODE check); no Taichi.
 All quantities are dimensionless (any consistent unit system works).

@@ -6,7 +6,7 @@ a finite element method that also introduces a nearly consistent mass
 matrix. Part 2: Implementation", Int. J. Numer. Meth. Fluids 11, 621-659
 (1990); compressible form with rho = 1 and gamma = 5/3 as in R. Liska and
 B. Wendroff, SIAM J. Sci. Comput. 25, 995-1017 (2003) (their "Gresho vortex"
-test), and PHYSICS.md sec. 8:
+test), and docs/physics.md sec. 8:
 
     v_phi = 5 r          (r < 0.2)
             2 - 5 r      (0.2 <= r < 0.4)

@@ -4,7 +4,7 @@ Reference: W. F. Noh, "Errors for calculations of strong shocks using an
 artificial viscosity and an artificial heat flux", J. Comput. Phys. 72, 78-120
 (1987), sec. 2 (planar, cylindrical and spherical test problems); the
 general-gamma, general-dimension form as in e.g. Liska & Wendroff, SIAM J. Sci.
-Comput. 25, 995 (2003).  PHYSICS.md sec. 8: rho0 = 1, v = -r_hat, P ~ 0,
+Comput. 25, 995 (2003).  docs/physics.md sec. 8: rho0 = 1, v = -r_hat, P ~ 0,
 gamma = 5/3, shock speed 1/3, post-shock density 4, 16, 64 in 1D, 2D, 3D.
 
 Initial data (t = 0): rho = rho0, p = 0, v = -v0 r_hat.  A shock starts at the

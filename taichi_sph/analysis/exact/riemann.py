@@ -21,7 +21,7 @@ Equation numbers are quoted from memory of the 3rd edition and were not
 checked against the book; the section numbers are the reliable pointer.  The
 numbers the solver produces are checked in tests/test_exact_solutions.py
 against Toro's Table 4.3 (exact star states of his tests 1-5), the Sod table
-of PHYSICS.md sec. 8, and the exact conservation of mass, momentum and energy.
+of docs/physics.md sec. 8, and the exact conservation of mass, momentum and energy.
 
 The Newton iteration is safeguarded by bisection on a bracket of the root (f is
 monotone increasing and concave, Toro sec. 4.3.1), so it also converges for

@@ -8,11 +8,11 @@ the blast is symmetric about x = 0 and E is the energy of the whole slab
 or the spherical radius.
 
 Shock radius (Sedov 1959, "Similarity and Dimensional Methods in Mechanics",
-ch. IV; PHYSICS.md sec. 8):
+ch. IV; docs/physics.md sec. 8):
 
     R(t) = xi0 (E t^2 / rho0)^(1/(d+2)),   Rdot = 2 R / ((d + 2) t).
 
-Strong-shock (Rankine-Hugoniot) post-shock state, PHYSICS.md sec. 8:
+Strong-shock (Rankine-Hugoniot) post-shock state, docs/physics.md sec. 8:
 rho2 = (gamma+1)/(gamma-1) rho0, v2 = 2 Rdot/(gamma+1), p2 = 2 rho0 Rdot^2/(gamma+1).
 
 Profile: the closed-form similarity solution in the form of J. R. Kamm and
@@ -34,7 +34,7 @@ the centre, where rho ~ r^(j/(gamma-1)); lambda(r) is inverted by bisection.
 The KT equation numbers are quoted from memory and were not checked against
 the report; the formulas themselves are verified in tests/test_exact_solutions.py
 against an independent integration of the similarity ODEs, against mass and
-energy conservation, and against the xi0 values of PHYSICS.md sec. 8.
+energy conservation, and against the xi0 values of docs/physics.md sec. 8.
 
 xi0 is computed (not tabulated) from the energy integral (KT sec. 3 evaluates
 the same integral in the variable V; it is written directly here):
@@ -299,7 +299,7 @@ _ODE_S_MIN = math.log(1e-7)
 def _ode_solution(gamma: float, j: int):
     """Integrate the similarity ODEs from the shock (lambda = 1) inwards to lambda = 1e-7.
 
-    Shock values (strong-shock jump, PHYSICS.md sec. 8): G = (gamma+1)/(gamma-1),
+    Shock values (strong-shock jump, docs/physics.md sec. 8): G = (gamma+1)/(gamma-1),
     U = 2/(gamma+1), P = 2/(gamma+1).  Returns (dense solution, energy integral, mass integral).
     """
     from scipy.integrate import solve_ivp
@@ -341,7 +341,7 @@ def sedov_xi0(gamma, dim) -> float:
 
 
 def sedov_shock_radius(t, E, rho0, gamma, dim):
-    """Shock radius R(t) = xi0 (E t^2/rho0)^(1/(dim+2)) (Sedov 1959; PHYSICS.md sec. 8)."""
+    """Shock radius R(t) = xi0 (E t^2/rho0)^(1/(dim+2)) (Sedov 1959; docs/physics.md sec. 8)."""
     t = np.asarray(t, dtype=float)
     return sedov_xi0(gamma, dim) * (E * t**2 / rho0) ** (1.0 / (dim + 2.0))
 
