@@ -20,17 +20,18 @@ import taichi_sph
 from taichi_sph.ic.impact import impact_parameters, impact_setup
 from taichi_sph.params import Param
 
+B_DEFAULT = 0.7  # a grazing impact with about the Earth-Moon angular momentum (docstring)
 DESCRIPTION = "the seed's giant impact: proto-Earth hit by a differentiated impactor (Benz 1986)"
 
 PARAMETERS = [
     Param("mass_ratio", 0.14, "impactor mass / target mass", low=0.01, high=1.0),
     Param("target_mass", 1.0, "proto-Earth mass", unit="M_earth", low=0.01, high=10.0),
-    *impact_parameters(n=3008, b=0.7, v_imp_vesc=1.0),
+    *impact_parameters(n=3008, b=B_DEFAULT, v_imp_vesc=1.0),
 ]
 
 
 def setup(p):
-    return impact_setup(p, p["target_mass"], p["mass_ratio"] * p["target_mass"])
+    return impact_setup(p, p["target_mass"], p["mass_ratio"] * p["target_mass"], B_DEFAULT)
 
 
 if __name__ == "__main__":

@@ -11,14 +11,15 @@ from taichi_sph.ic.impact import impact_parameters, impact_setup
 
 DESCRIPTION = "canonical Canup-type impact: 0.887 + 0.133 M_earth, 45 degrees, v = v_esc"
 
-PARAMETERS = impact_parameters(n=3008, b=math.sin(math.radians(45.0)), v_imp_vesc=1.0)
+B_DEFAULT = math.sin(math.radians(45.0))
+PARAMETERS = impact_parameters(n=3008, b=B_DEFAULT, v_imp_vesc=1.0)
 
 TARGET_MASS = 0.887  # M_earth
 IMPACTOR_MASS = 0.133  # M_earth
 
 
 def setup(p):
-    return impact_setup(p, TARGET_MASS, IMPACTOR_MASS)
+    return impact_setup(p, TARGET_MASS, IMPACTOR_MASS, B_DEFAULT)
 
 
 if __name__ == "__main__":

@@ -283,3 +283,44 @@ def test_add_spin_bad_input():
         add_spin(x, np.zeros_like(x), omega=1.0, axis=(0, 0, 0))
     with pytest.raises(ValueError, match="vel must have the shape"):
         add_spin(x, np.zeros((1, 3)), omega=1.0)
+
+
+def test_L_total_fixes_the_angular_momentum_about_the_centre_of_mass():
+    """impact_particles(L_total=...): the particles' total angular momentum about their centre of
+    mass is the requested value to 1e-6, also for spinning bodies (their own share is counted)."""
+    from taichi_sph.ic.impact import impact_particles
+    from taichi_sph.ic.planet import Body
+    from taichi_sph.units import PLANETARY
+
+    rng = np.random.default_rng(4)
+
+    def ball(n, mass, radius, spin):
+        u = rng.normal(size=(n, 3))
+        x = radius * u / np.linalg.norm(u, axis=1)[:, None] * rng.uniform(0, 1, n)[:, None] ** (1 / 3)
+        v = spin * np.cross([0.3, 0.0, 1.0], x)  # a tilted rotation: S has x and z parts
+        return Body(x=x, v=v, m=np.full(n, mass / n), h=np.full(n, 0.1), u=np.full(n, 1.0),
+                    mat=np.full(n, 101, np.int32), meta={})
+
+    for spin in (0.0, 0.05):
+        target, impactor = ball(500, 1.0, 1.0, spin), ball(100, 0.14, 0.55, -spin)
+        for L_req in (0.3, 0.6, 0.9):  # internal units (M_E R_E^2 / h); the grazing limit is ~1.04 here
+            arrays, geo = impact_particles(target, impactor, v_contact_over_vesc=1.0, L_total=L_req, t_before=1.0,
+                                           units=PLANETARY)
+            m, x, v = arrays["m"], arrays["x"], arrays["v"]
+            com_x = (m[:, None] * x).sum(0) / m.sum()
+            com_v = (m[:, None] * v).sum(0) / m.sum()
+            L = np.linalg.norm((m[:, None] * np.cross(x - com_x, v - com_v)).sum(0))
+            assert L == pytest.approx(L_req, rel=1e-6), (spin, L_req, L)
+            assert 0.0 < geo.b < 1.0
+    with pytest.raises(ValueError, match="L_orbit"):
+        impact_particles(ball(50, 1.0, 1.0, 0.0), ball(20, 0.1, 0.5, 0.0), v_contact_over_vesc=1.0, L_total=50.0,
+                         t_before=1.0, units=PLANETARY)
+
+
+def test_b_and_L_total_are_exclusive():
+    from taichi_sph.scene import load_scene
+
+    scene = load_scene("benz1986")
+    p = scene.resolve({"b": "0.5", "L_total": "1.2", "n": "200"})
+    with pytest.raises(ValueError, match="b and L_total"):
+        scene.setup(p)

@@ -7,29 +7,44 @@ centre-of-mass frame, tagging each particle's origin (0 target, 1 impactor).
 2004 style, :mod:`taichi_sph.analysis.impact`) and reports the seed's outcome
 metrics in lunar masses and L_EM.
 """
+import math
+
 import numpy as np
 
-from ..units import PLANETARY
+from ..units import L_EM, PLANETARY
 from .impact_geometry import add_spin, impact_initial_conditions
 
 
 def impact_particles(target, impactor, *, v_contact=None, v_contact_over_vesc=None, b=None, angle_deg=None,
-                     t_before=None, d_start=None, spin_target=None, spin_impactor=None, units=PLANETARY):
+                     L_total=None, t_before=None, d_start=None, spin_target=None, spin_impactor=None,
+                     units=PLANETARY):
     """Particle arrays of both bodies on the orbit reaching contact ``t_before`` later.
 
     Speeds in internal units (or ``v_contact_over_vesc``); spins as rotation periods
-    (internal time units) about +z, or None. Returns (arrays, geometry).
+    (internal time units) about +z, or None. The angle is ``b``, ``angle_deg`` or
+    ``L_total``: the total angular momentum about the centre of mass (internal units),
+    the bodies' own rotation included, from which the orbit's share and so b follow.
+    Returns (arrays, geometry).
     """
     t, i = target.centred(), impactor.centred()
-    geo = impact_initial_conditions(t.mass, i.mass, t.radius(), i.radius(), v_contact=v_contact,
-                                    v_contact_over_vesc=v_contact_over_vesc, b=b, angle_deg=angle_deg,
-                                    t_before=t_before, d_start=d_start, G=units.G)
-    arrays = []
-    for body, pos, vel, spin, origin in ((t, geo.pos_target, geo.vel_target, spin_target, 0),
-                                         (i, geo.pos_impactor, geo.vel_impactor, spin_impactor, 1)):
+    bodies = []
+    for body, spin, origin in ((t, spin_target, 0), (i, spin_impactor, 1)):
         a = body.arrays(origin=origin)
         if spin:
             a["v"] = add_spin(a["x"], a["v"], period=spin)
+        bodies.append(a)
+    L_orbit = None
+    if L_total is not None:  # |L_orbit z + S| = L_total, S the bodies' own angular momenta
+        S = sum(np.sum(a["m"][:, None] * np.cross(a["x"], a["v"]), axis=0) for a in bodies)
+        rest = L_total**2 - S[0] ** 2 - S[1] ** 2
+        if not rest >= 0.0:
+            raise ValueError(f"L_total={L_total!r}: below the bodies' own angular momentum {np.linalg.norm(S)!r}")
+        L_orbit = math.sqrt(rest) - S[2]
+    geo = impact_initial_conditions(t.mass, i.mass, t.radius(), i.radius(), v_contact=v_contact,
+                                    v_contact_over_vesc=v_contact_over_vesc, b=b, angle_deg=angle_deg,
+                                    L_orbit=L_orbit, t_before=t_before, d_start=d_start, G=units.G)
+    arrays = []
+    for a, pos, vel in zip(bodies, (geo.pos_target, geo.pos_impactor), (geo.vel_target, geo.vel_impactor)):
         a["x"] = a["x"] + pos
         a["v"] = a["v"] + vel
         arrays.append(a)
@@ -38,13 +53,20 @@ def impact_particles(target, impactor, *, v_contact=None, v_contact_over_vesc=No
 
 
 def impact_monitor(units=PLANETARY, planet_density=None):
-    """Monitor for :class:`~taichi_sph.scene.Setup`: the impact metrics of the summary."""
+    """Monitor for :class:`~taichi_sph.scene.Setup`: the impact metrics of the summary, the disk
+    classified by the equivalent-circular-orbit rule (Canup 2004) and, as ``*_periapsis``, by the
+    periapsis rule (orbits that never return inside the planet: the seed's "never collides with
+    the Earth again")."""
     from ..analysis.impact import classify, impact_metrics
 
     def monitor(particles, t):
-        res = classify(particles["x"], particles["v"], particles["m"], G=units.G, material=particles["mat"],
-                       origin=particles["origin"], planet_density=planet_density)
-        return impact_metrics(res, units)
+        args = (particles["x"], particles["v"], particles["m"])
+        kw = dict(G=units.G, material=particles["mat"], origin=particles["origin"], planet_density=planet_density)
+        out = impact_metrics(classify(*args, **kw), units)
+        peri = impact_metrics(classify(*args, criterion="periapsis", **kw), units)
+        for key in ("disk_mass_lunar", "disk_iron_fraction", "disk_impactor_fraction", "n_disk"):
+            out[f"{key}_periapsis"] = peri[key]
+        return out
 
     return monitor
 
@@ -57,7 +79,10 @@ def impact_parameters(*, n, b, v_imp_vesc, t_end=24.0, temperature=2000.0, core_
 
     return [
         Param("n", n, "total number of particles (equal masses)", low=200, high=5_000_000, kind=int),
-        Param("b", b, "impact parameter b = sin(impact angle) at contact", low=0.0, high=0.99),
+        Param("b", None, f"impact parameter b = sin(impact angle) at contact (default {b:g} unless L_total is "
+              "given)", low=0.0, high=0.99),
+        Param("L_total", None, "total angular momentum about the centre of mass (instead of b)", unit="L_EM",
+              low=0.0, high=100.0),
         Param("v_imp", None, "contact speed (default: v_imp_vesc times the mutual escape speed)", unit="km/s",
               low=0.1, high=200.0),
         Param("v_imp_vesc", v_imp_vesc, "contact speed in units of the mutual escape speed", low=0.1, high=50.0),
@@ -78,8 +103,9 @@ def impact_parameters(*, n, b, v_imp_vesc, t_end=24.0, temperature=2000.0, core_
     ]
 
 
-def impact_setup(p, target_mass, impactor_mass):
-    """Setup of an impact scene from its resolved parameters and the two masses (Earth masses)."""
+def impact_setup(p, target_mass, impactor_mass, b_default):
+    """Setup of an impact scene from its resolved parameters and the two masses (Earth masses);
+    ``b_default``: the impact parameter when neither b nor L_total is given."""
     from ..params import integration
     from ..scene import Setup
     from ..units import R_EARTH
@@ -95,10 +121,15 @@ def impact_setup(p, target_mass, impactor_mass):
             bodies.append(settled_planet(mass, p["core_fraction"], n=n, kernel=p["kernel"],
                                          core_material=p["core_material"], mantle_material=p["mantle_material"],
                                          temperature=p["temperature"]))
+    if p["b"] is not None and p["L_total"] is not None:
+        raise ValueError("parameters b and L_total: give one of them (b fixes the angle, L_total the angular "
+                         "momentum)")
+    L_total = None if p["L_total"] is None else p["L_total"] * L_EM / PLANETARY.angular_momentum
+    b = b_default if p["b"] is None and L_total is None else p["b"]
     v_contact = p["v_imp"] * 1e3 / PLANETARY.velocity if p["v_imp"] else None
     arrays, geo = impact_particles(*bodies, v_contact=v_contact,
                                    v_contact_over_vesc=None if v_contact else p["v_imp_vesc"],
-                                   b=p["b"], t_before=p["t_before"])
+                                   b=b, L_total=L_total, t_before=p["t_before"])
     materials = sorted(set(arrays["mat"].tolist()))
     physics = planet_physics(materials, kernel=p["kernel"], low_density=p["low_density"],
                              **integration(p), h_max=p["h_max"] * R_EARTH / PLANETARY.length_m)

@@ -306,7 +306,7 @@ class ImpactGeometry:
 # ---------------------------------------------------------------------------
 
 def impact_initial_conditions(M_t, M_i, R_t, R_i, *, v_contact=None, v_inf=None,
-                              v_contact_over_vesc=None, b=None, angle_deg=None,
+                              v_contact_over_vesc=None, b=None, angle_deg=None, L_orbit=None,
                               t_before=None, d_start=None, G) -> ImpactGeometry:
     """Start positions and velocities (COM frame) that make two spheres touch as asked.
 
@@ -316,8 +316,9 @@ def impact_initial_conditions(M_t, M_i, R_t, R_i, *, v_contact=None, v_inf=None,
       (speed at infinity, >= 0; v_contact^2 = v_inf^2 + v_esc^2) or
       ``v_contact_over_vesc`` (> 0; v_esc of eq. (2)).  v_contact < v_esc is an elliptic
       (bound) encounter.
-      Angle, exactly one of: ``b`` (sin of the impact angle, 0 <= b < 1) or
-      ``angle_deg`` (0 <= angle < 90).
+      Angle, exactly one of: ``b`` (sin of the impact angle, 0 <= b < 1),
+      ``angle_deg`` (0 <= angle < 90) or ``L_orbit`` (the orbital angular momentum
+      about the centre of mass, mu_red d_c v_contact b, which fixes b).
       Start, exactly one of: ``t_before`` (> 0, time before contact) or ``d_start``
       (initial separation of the centres, > R_t + R_i; for bound orbits <= apoapsis).
 
@@ -358,7 +359,14 @@ def impact_initial_conditions(M_t, M_i, R_t, R_i, *, v_contact=None, v_inf=None,
     alpha = -2.0 * eps / mu  # 1/a
 
     # --- impact angle ---
-    which, value = _exactly_one(b=b, angle_deg=angle_deg)
+    which, value = _exactly_one(b=b, angle_deg=angle_deg, L_orbit=L_orbit)
+    if which == "L_orbit":  # L = mu_red |r x v| = mu_red d_c v_c sin(theta) at contact
+        L_max = M_t * M_i / M * d_c * vc
+        lo = _finite("L_orbit", value)
+        if not 0.0 <= lo < L_max:
+            raise ValueError(f"L_orbit={value!r}: allowed [0, {L_max!r}) for these bodies and speed "
+                             "(a grazing contact carries the most)")
+        which, value = "b", lo / L_max
     if which == "b":
         bb = _finite("b", value)
         if not 0.0 <= bb < 1.0:
