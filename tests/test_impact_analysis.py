@@ -227,7 +227,8 @@ def test_unbound_group_is_not_a_clump(scene):
     r = classify(pos2, vel2, mass2, G=G)
     assert r.largest_clump_mass == pytest.approx(LUNAR, rel=1e-12)
     r_nocheck = classify(pos2, vel2, mass2, G=G, check_clump_bound=False)
-    assert r_nocheck.largest_clump_mass == pytest.approx(m_g, rel=1e-12)
+    # without the check the group counts; its centre of mass moves at ~v_int / sqrt(40): it escapes
+    assert max(r_nocheck.largest_clump_mass, r_nocheck.largest_escaping_clump_mass) == pytest.approx(m_g, rel=1e-12)
     # a linking length shorter than the clump's spacing finds no clump
     assert classify(pos, vel, mass, G=G, linking_length=1e-4).largest_clump_mass == 0.0
 
@@ -286,3 +287,22 @@ def test_metrics_rejects_bad_arguments(result):
         impact_metrics(result, "planetary")
     with pytest.raises(ValueError, match="result"):
         impact_metrics({}, PLANETARY)
+
+
+def test_escaping_clump_is_reported_apart_from_the_orbiting_one(scene):
+    """A tight self-bound clump of 3 lunar masses leaving at 3 escape speeds is the largest escaping
+    clump; the largest (orbiting) clump stays the 1-lunar-mass one of the scene."""
+    pos, vel, mass, mat, org, groups = scene
+    rng = np.random.default_rng(12)
+    c = np.array([0.0, 8.0, 0.0])
+    off = _ball(rng, 60, 0.03)
+    m_c = 3 * LUNAR
+    v_esc = math.sqrt(2 * G * mass.sum() / np.linalg.norm(c))
+    pos2 = np.vstack([pos, c + off])
+    vel2 = np.vstack([vel, np.tile([3 * v_esc, 0.0, 0.0], (60, 1))])
+    mass2 = np.concatenate([mass, np.full(60, m_c / 60)])
+    r = classify(pos2, vel2, mass2, G=G)
+    assert r.largest_clump_mass == pytest.approx(LUNAR, rel=1e-12)
+    assert r.largest_escaping_clump_mass == pytest.approx(m_c, rel=1e-12) and r.largest_escaping_clump_n == 60
+    assert impact_metrics(r, PLANETARY)["largest_escaping_clump_mass_lunar"] == pytest.approx(
+        m_c * PLANETARY.mass_kg / M_MOON, rel=1e-12)

@@ -32,8 +32,10 @@ the details of her scheme are "unchecked" there and the choices below are ours):
    does not change (``converged``) or ``max_iter`` passes have run.
 
 The disk mass includes any clump in orbit (Benz's "mass put into orbit" counts the
-clump and the disk together); the largest self-bound clump is reported separately
-(friends-of-friends among the non-planet particles, then a total-energy check).
+clump and the disk together); the largest self-bound clumps are reported separately
+(friends-of-friends among the non-planet particles, then a total-energy check): the
+largest on a bound orbit about the planet (``largest_clump_mass``) and the largest
+whose centre of mass escapes (``largest_escaping_clump_mass``).
 
 Everything works in any consistent internal units: pass ``G`` in those units.
 :func:`impact_metrics` converts to lunar masses and L_EM with a
@@ -86,8 +88,10 @@ class ImpactResult:
     escaping_mass: float
     bound_angular_momentum: float
     bound_angular_momentum_vector: np.ndarray
-    largest_clump_mass: float
+    largest_clump_mass: float  # the largest self-bound clump on a bound orbit about the planet
     largest_clump_n: int
+    largest_escaping_clump_mass: float  # the largest self-bound clump whose centre of mass escapes
+    largest_escaping_clump_n: int
     linking_length: float
     n_iter: int
     converged: bool
@@ -240,10 +244,14 @@ def _bound_energy(pos: np.ndarray, vel: np.ndarray, m: np.ndarray, G: float, eps
     return kin + scale * pot
 
 
-def _largest_clump(pos, vel, mass, candidates, link, G, min_particles, check_bound):
+def _largest_clumps(pos, vel, mass, candidates, link, G, min_particles, check_bound, planet):
+    """((mass, n) of the largest orbiting clump, (mass, n) of the largest escaping one): friends of
+    friends among ``candidates``, self-bound (``check_bound``), sorted by whether the clump's centre
+    of mass is bound to the planet ``(M_p, x_p, v_p)``."""
     idx = np.flatnonzero(candidates)
+    none = (0.0, 0)
     if idx.size < max(min_particles, 1) or link <= 0.0:
-        return 0.0, 0
+        return none, none
     tree = cKDTree(pos[idx])
     pairs = tree.query_pairs(link, output_type="ndarray")
     n = idx.size
@@ -253,16 +261,23 @@ def _largest_clump(pos, vel, mass, candidates, link, G, min_particles, check_bou
     ncomp, comp = connected_components(graph, directed=False)
     gmass = np.bincount(comp, weights=mass[idx], minlength=ncomp)
     gcount = np.bincount(comp, minlength=ncomp)
+    M_p, x_p, v_p = planet
+    found = {True: none, False: none}  # keyed by "bound to the planet"
     for g in np.argsort(-gmass, kind="stable"):
-        if gcount[g] < min_particles:
+        if gcount[g] < min_particles or all(v != none for v in found.values()):
             continue
         members = idx[comp == g]
         if check_bound and _bound_energy(
             pos[members], vel[members], mass[members], G, 0.1 * link
         ) >= 0.0:
             continue
-        return float(gmass[g]), int(gcount[g])
-    return 0.0, 0
+        w = mass[members] / gmass[g]
+        r = np.linalg.norm((w[:, None] * pos[members]).sum(0) - x_p)
+        v2 = float(np.sum(((w[:, None] * vel[members]).sum(0) - v_p) ** 2))
+        orbiting = 0.5 * v2 - G * M_p / max(r, 1e-300) < 0.0
+        if found[orbiting] == none:
+            found[orbiting] = (float(gmass[g]), int(gcount[g]))
+    return found[True], found[False]
 
 
 # ----------------------------------------------------------------------------- public API
@@ -384,9 +399,9 @@ def classify(
     if linking_length is None:
         spacing = (4.0 / 3.0 * math.pi * R**3 / n_p) ** (1.0 / 3.0)
         linking_length = link_factor * spacing
-    clump_mass, clump_n = _largest_clump(
+    (clump_mass, clump_n), (esc_mass, esc_n) = _largest_clumps(
         pos, vel, mass, labels != PLANET, linking_length, G,
-        max(int(min_clump_particles), 1), check_clump_bound,
+        max(int(min_clump_particles), 1), check_clump_bound, (M, xp, vp),
     )
     return ImpactResult(
         labels=labels,
@@ -402,6 +417,8 @@ def classify(
         bound_angular_momentum_vector=Lvec,
         largest_clump_mass=clump_mass,
         largest_clump_n=clump_n,
+        largest_escaping_clump_mass=esc_mass,
+        largest_escaping_clump_n=esc_n,
         linking_length=float(linking_length),
         n_iter=n_iter,
         converged=converged,
@@ -435,6 +452,7 @@ def impact_metrics(result: ImpactResult, units: UnitSystem) -> dict:
         "escaping_mass_lunar": result.escaping_mass * to_lunar,
         "angular_momentum_LEM": result.bound_angular_momentum * units.angular_momentum / L_EM,
         "largest_clump_mass_lunar": result.largest_clump_mass * to_lunar,
+        "largest_escaping_clump_mass_lunar": result.largest_escaping_clump_mass * to_lunar,
         "planet_mass_earth": result.planet_mass * units.mass_kg / M_EARTH,
         "planet_radius_earth": result.planet_radius * units.length_m / R_EARTH,
         "n_disk": result.n_disk,
