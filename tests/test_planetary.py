@@ -176,3 +176,24 @@ def test_relaxation_switches_checked(kwargs, match):
     eos = IdealGas(5 / 3) if kwargs.pop("eos", None) == "ideal" else Tillotson([101])
     with pytest.raises(ValueError, match=match):
         ts.Physics(dim=3, eos=None if kwargs.get("hydro") is False else eos, **kwargs)
+
+
+def test_planet_radius_from_its_own_density_profile():
+    """On a settled 1 M_E planet (N = 600) the SPH-volume radius of classify(density=...) is within
+    2% of the hydrostatic profile's radius (measured 0.985 of it); the mass-fraction estimate
+    r_90 0.9^(-1/3), which assumes a uniform sphere, is 0.864 of it."""
+    from taichi_sph.analysis.impact import classify
+    from taichi_sph.ic.planet import planet_physics
+
+    body = settled_planet(1.0, 0.3, n=600, temperature=2000.0)
+    physics = planet_physics(sorted(set(body.mat.tolist())))
+    sim = ts.Simulation(ts.Setup(physics=physics, particles=body.arrays(), t_end=0.0, units=PLANETARY),
+                        progress=False)
+    sim.integrator.start()
+    p = sim.particles()
+    R_true = body.meta["profile_radius"]
+    by_volume = classify(p["x"], p["v"], p["m"], G=PLANETARY.G, density=p["rho"]).planet_radius
+    by_fraction = classify(p["x"], p["v"], p["m"], G=PLANETARY.G).planet_radius
+    msg = f"R_true {R_true:.4f}, SPH volume {by_volume:.4f}, r_90 rule {by_fraction:.4f}"
+    assert by_volume == pytest.approx(R_true, rel=0.02), msg
+    assert abs(by_fraction / R_true - 1) > abs(by_volume / R_true - 1), msg

@@ -182,10 +182,13 @@ def _initial_planet(pos: np.ndarray, mass: np.ndarray, G: float) -> np.ndarray:
     return r <= r0
 
 
-def _planet_radius(r: np.ndarray, m: np.ndarray, M: float, density, fraction: float) -> float:
-    """R_p from the bulk density (given, or estimated inside the ``fraction`` mass radius)."""
+def _planet_radius(r: np.ndarray, m: np.ndarray, M: float, density, fraction: float, rho=None) -> float:
+    """R_p from the bulk density (given), the members' own SPH volumes (``rho`` given), or the
+    density inside the ``fraction`` mass radius; see :func:`classify`."""
     if density is not None:
         return (3.0 * M / (4.0 * math.pi * density)) ** (1.0 / 3.0)
+    if rho is not None:
+        return float((3.0 / (4.0 * math.pi) * np.sum(m / rho)) ** (1.0 / 3.0))
     order = np.argsort(r, kind="stable")
     cm = np.cumsum(m[order])
     i = int(np.searchsorted(cm, fraction * M * (1.0 - 1e-12)))
@@ -194,14 +197,14 @@ def _planet_radius(r: np.ndarray, m: np.ndarray, M: float, density, fraction: fl
     return float(r_f) * fraction ** (-1.0 / 3.0)
 
 
-def _orbits(pos, vel, mass, members, G, density, fraction, criterion):
+def _orbits(pos, vel, mass, members, G, density, fraction, criterion, rho=None):
     M = float(mass[members].sum())
     xp = (mass[members, None] * pos[members]).sum(axis=0) / M
     vp = (mass[members, None] * vel[members]).sum(axis=0) / M
     dx = pos - xp
     dv = vel - vp
     r = np.linalg.norm(dx, axis=1)
-    R = _planet_radius(r[members], mass[members], M, density, fraction)
+    R = _planet_radius(r[members], mass[members], M, density, fraction, None if rho is None else rho[members])
     GM = G * M
     with np.errstate(divide="ignore", invalid="ignore"):
         energy = 0.5 * np.einsum("ij,ij->i", dv, dv) - GM / r
@@ -292,6 +295,7 @@ def classify(
     iron_ids=DEFAULT_IRON_IDS,
     max_iter: int = 50,
     planet_density: float | None = None,
+    density=None,
     criterion: str = "a_eq",
     radius_mass_fraction: float = 0.9,
     link_factor: float = 1.5,
@@ -318,6 +322,12 @@ def classify(
         members' mass, ``rho = f M_p / (4/3 pi r_f^3)`` and so ``R_p = r_f f^(-1/3)``
         (exact for a uniform sphere; a few per cent small for an Earth-like profile;
         insensitive to a few planet members far out on plunging orbits).
+    density : optional (N,) SPH densities. With it (and no ``planet_density``) the
+        planet's radius comes from its own density profile: the volume of the planet
+        is the sum of its members' SPH volume elements m_i / rho_i (the particle volume
+        of SPH, e.g. Hopkins 2013, MNRAS 428, 2840, sec. 2), R_p = (3 V / (4 pi))^(1/3),
+        right for any layering (tested on a settled planet against its hydrostatic
+        profile's radius).
     criterion : "a_eq" (default, Canup 2004: disk if ``a_eq = h^2/(G M_p) > R_p``) or
         "periapsis" (disk if ``q = a (1 - e) > R_p``).
     link_factor, linking_length : friends-of-friends linking length for clumps, either
@@ -338,6 +348,9 @@ def classify(
         raise ValueError("pos must hold at least one particle")
     vel = _as_vectors("vel", vel, n)
     mass = _as_per_particle("mass", mass, n, np.float64)
+    rho = None if density is None else _as_per_particle("density", density, n, np.float64)
+    if rho is not None and not np.all(rho > 0):
+        raise ValueError("density must be > 0 for every particle")
     if np.any(mass < 0.0) or not mass.sum() > 0.0:
         raise ValueError("mass must be non-negative with a positive total")
     G = _positive("G", G)
@@ -368,7 +381,7 @@ def classify(
     while n_iter < max_iter:
         n_iter += 1
         labels, M, R, xp, vp = _orbits(
-            pos, vel, mass, members, G, planet_density, radius_mass_fraction, criterion
+            pos, vel, mass, members, G, planet_density, radius_mass_fraction, criterion, rho
         )
         new = labels == PLANET
         if np.array_equal(new, members):

@@ -56,12 +56,13 @@ def impact_monitor(units=PLANETARY, planet_density=None):
     """Monitor for :class:`~taichi_sph.scene.Setup`: the impact metrics of the summary, the disk
     classified by the equivalent-circular-orbit rule (Canup 2004) and, as ``*_periapsis``, by the
     periapsis rule (orbits that never return inside the planet: the seed's "never collides with
-    the Earth again")."""
+    the Earth again"); the planet's radius from its own SPH density (``classify(density=...)``)."""
     from ..analysis.impact import classify, impact_metrics
 
     def monitor(particles, t):
         args = (particles["x"], particles["v"], particles["m"])
-        kw = dict(G=units.G, material=particles["mat"], origin=particles["origin"], planet_density=planet_density)
+        kw = dict(G=units.G, material=particles["mat"], origin=particles["origin"], planet_density=planet_density,
+                  density=particles.get("rho"))  # the planet's radius from its members' SPH volumes
         out = impact_metrics(classify(*args, **kw), units)
         peri = impact_metrics(classify(*args, criterion="periapsis", **kw), units)
         for key in ("disk_mass_lunar", "disk_iron_fraction", "disk_impactor_fraction", "n_disk"):
