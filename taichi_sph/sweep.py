@@ -660,7 +660,7 @@ def _execute(tasks, results, write, scheduler, layout, progress, n_points) -> bo
                        "summary": _brief(read_summary(tasks[i]["rundir"]))}
             results[i] = res
             if res["status"] != COMPLETED and bar is not None:
-                bar.write(f"{res['name']}: {res['status']}: {res['message'][-300:]}", file=sys.stderr)
+                bar.write(f"{res['name']}: {res['status']}: {res['message'][:300]}", file=sys.stderr)
             write()
             bar.update(1)
         return False
@@ -717,7 +717,7 @@ def run(args) -> int:
           f"{' (interrupted)' if result.interrupted else ''}; table in {result.csv}")
     for row in result.rows:
         if row["status"] == FAILED:
-            print(f"  failed: {row['run']}: {row['message'][-300:]}")
+            print(f"  failed: {row['run']}: {row['message'][:300]}")
     if result.interrupted:
         return EXIT_INTERRUPTED
     return 0 if result.ok else EXIT_RUN_FAILED

@@ -379,7 +379,7 @@ def _two_bodies(n, offset, seed=7):
 def test_mixed_precision_force_error(offset):
     """Mixed mode against the float64 reference on 4,096 particles of two touching bodies, also 300
     radii from the origin (the (hi, lo) split keeps separations accurate): the issue's targets are
-    rms <= 1e-6 and max <= 1e-4 relative; measured rms 1.1e-7, max 2.0e-6 (offset 0 and 300;
+    rms <= 1e-6 and max <= 1e-4 relative; measured rms 1.7e-7, max 2.4e-6 (offset 0 and 300;
     the max is where the net pull nearly cancels)."""
     if not _f64():
         pytest.skip("the float64 reference accuracy needs f64 particle fields (TAICHI_SPH_PRECISION=f64)")

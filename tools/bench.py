@@ -60,21 +60,25 @@ def _warm(sim, steps=3):
 
 
 def _density_iterations(sim, steps=3):
-    """Mean density passes per rate evaluation over a few steps."""
-    hyd = sim.system.hydro
-    calls = []
+    """Density passes per rate evaluation over a few steps, weighted by the particles each pass
+    visits (a later pass visits only the particles whose h has not converged)."""
+    hyd, n = sim.system.hydro, sim.system.n
+    visited = [0]
     original = hyd._density_iteration
+    pending = {"count": n}
 
-    def counted(n, it):
-        calls.append(it)
-        return original(n, it)
+    def counted(n_, it):
+        visited[0] += n if it == 0 else pending["count"]
+        left = original(n_, it)
+        pending["count"] = left
+        return left
 
     hyd._density_iteration = counted
     evals0 = sim.system.rate_evaluations
     for _ in range(steps):
         sim.integrator.step(math.inf)
     hyd._density_iteration = original
-    return len(calls) / max(1, sim.system.rate_evaluations - evals0)
+    return visited[0] / n / max(1, sim.system.rate_evaluations - evals0)
 
 
 def _pass_rates(sim):

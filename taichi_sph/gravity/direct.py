@@ -22,25 +22,27 @@ applied to whole blocks):
 1. Sources are put in a spatial order (a stable counting sort by the Morton
    index of a coarse grid over the particles' bounding box) and copied into
    private structure-of-arrays buffers of the pair precision, in tiles of
-   ``TILE`` consecutive particles, each with its bounding box and largest h
-   (positions as offsets from the tile's centre).
+   ``TILE`` consecutive particles, each with its bounding box and largest h,
+   grouped in blocks of ``BLOCK_TILES`` tiles (positions as offsets from the
+   block's centre).
 2. For every target i and every tile: if the tile's box is farther from x_i
    than the softening's reach (``support`` * (h_i + h_max,tile) / 2), every
-   pair in it is exactly Newtonian and takes the short loop (one reciprocal
-   square root, no division); otherwise the softened loop (``pair``) runs.
-   Both loops are branch-free inside and vectorise on the CPU.
-3. Each tile's partial sum is formed in the pair precision and added to a
-   float64 accumulator per target.
+   pair in it is exactly Newtonian; consecutive such tiles of a block take one
+   short loop (one reciprocal square root, no division), the others the
+   softened loop (``pair``). Both loops are branch-free inside and vectorise
+   on the CPU.
+3. Each block's partial sum (512 pairs) is formed in the pair precision and
+   added to a float64 accumulator per target.
 
 Precision modes (``precision``):
 
 * ``"f64"``: pair arithmetic in float64: the reference, exact to round-off.
 * ``"mixed"``: pair arithmetic in float32 and float64 sums over tiles.
   Positions are differenced in float64 before the cast: a source is stored as
-  its float32 offset o_j = x_j - c_t from its tile's centre c_t, the target's
-  offset d_it = x_i - c_t is formed in float64 once per tile, and the pair's
-  separation is d_it - o_j in float32. Its error is a few float32 ulps of the
-  tile's size (near pairs) or of r_ij itself (far tiles), however far the
+  its float32 offset o_j = x_j - c_b from its block's centre c_b, the target's
+  offset d_ib = x_i - c_b is formed in float64 once per block, and the pair's
+  separation is d_ib - o_j in float32. Its error is a few float32 ulps of the
+  block's size (near pairs) or of r_ij itself (far blocks), however far the
   bodies are from the origin. Measured force error against the float64
   reference: tests/test_gravity.py and ``tools/bench.py --parts gravity``.
 
@@ -93,7 +95,8 @@ def _check_n(n, *fields):
 
 
 PRECISIONS = ("mixed", "f64")
-TILE = 64  # sources per tile: the unit of the near/far test and of the f32 partial sums
+TILE = 64  # sources per tile: the unit of the near/far test
+BLOCK_TILES = 8  # tiles per block: sources are offsets from their block's centre; one f32 partial sum per block
 _MORTON_BITS_MAX = 7  # at most 2^21 coarse cells
 
 
@@ -171,6 +174,7 @@ class DirectGravity:
         self.tile_lo = ti.Vector.field(3, ti.f64, n_tiles)
         self.tile_hi = ti.Vector.field(3, ti.f64, n_tiles)
         self.tile_h = ti.field(ti.f64, n_tiles)
+        self.block_c = ti.Vector.field(3, ti.f64, (n_tiles + BLOCK_TILES - 1) // BLOCK_TILES)
         if self.precision == "mixed":
             self.grav_acc = ti.Vector.field(4, ti.f64, capacity)  # this call's (a_x, a_y, a_z, m) (momentum fix)
             self.net = BlockSum(self, 4, capacity)
@@ -272,7 +276,7 @@ class DirectGravity:
         T = self.pair_type
         for k in range(n):
             i = self.order[k]
-            centre = 0.5 * (self.tile_lo[k // TILE] + self.tile_hi[k // TILE])
+            centre = self.block_c[k // (TILE * BLOCK_TILES)]
             for c in ti.static(range(self.dim)):
                 self.sx[c][k] = ti.cast(ti.cast(x[i][c], ti.f64) - centre[c], T)  # differenced in f64, then cast
             for c in ti.static(range(self.dim, 3)):
@@ -298,6 +302,14 @@ class DirectGravity:
             self.tile_lo[t] = lo
             self.tile_hi[t] = hi
             self.tile_h[t] = hmax
+        n_tiles = (n + TILE - 1) // TILE
+        for b in range((n_tiles + BLOCK_TILES - 1) // BLOCK_TILES):
+            lo = ti.Vector([1e300, 1e300, 1e300], ti.f64)
+            hi = -lo
+            for t in range(b * BLOCK_TILES, ti.min(n_tiles, (b + 1) * BLOCK_TILES)):
+                lo = ti.min(lo, self.tile_lo[t])
+                hi = ti.max(hi, self.tile_hi[t])
+            self.block_c[b] = 0.5 * (lo + hi)
 
     # ------------------------------------------------------------- pair sums
     @ti.kernel
@@ -316,42 +328,54 @@ class DirectGravity:
             hi = ti.cast(hi64, T)
             a = ti.Vector([0.0, 0.0, 0.0], ti.f64)
             p = ti.f64(0.0)
-            for t in range(n_tiles):
-                lo, up = self.tile_lo[t], self.tile_hi[t]
-                gap = ti.max(ti.max(lo - xi, xi - up), 0.0)
-                r_far = reach * (hi64 + self.tile_h[t])
-                dt = ti.cast(xi - 0.5 * (lo + up), T)  # x_i - tile centre, differenced in f64
+            n_blocks = (n_tiles + BLOCK_TILES - 1) // BLOCK_TILES
+            for blk in range(n_blocks):
+                dt = ti.cast(xi - self.block_c[blk], T)  # x_i - block centre, differenced in f64
                 bx, by, bz, bp = T(0.0), T(0.0), T(0.0), T(0.0)
-                s, e = t * TILE, ti.min(n, (t + 1) * TILE)
-                if gap.dot(gap) > r_far * r_far:
-                    for j in range(s, e):  # every pair Newtonian: r_ij > support * h_ij
-                        dx = dt[0] - self.sx[0][j]
-                        dy = dt[1] - self.sx[1][j]
-                        dz = dt[2] - self.sx[2][j]
-                        ir = ti.rsqrt(dx * dx + dy * dy + dz * dz)
-                        mir = self.sm[j] * ir
-                        w = mir * ir * ir
-                        bx -= w * dx
-                        by -= w * dy
-                        bz -= w * dz
-                        if ti.static(with_pot):
-                            bp -= mir
-                else:
-                    for j in range(s, e):
-                        dx = dt[0] - self.sx[0][j]
-                        dy = dt[1] - self.sx[1][j]
-                        dz = dt[2] - self.sx[2][j]
-                        hs = hi + self.sh[j]
-                        # r floored at 1e-6 h_ij keeps 1/r finite for the self pair (its d = 0 adds nothing)
-                        r2 = ti.max(dx * dx + dy * dy + dz * dz, T(2.5e-13) * hs * hs)
-                        ir = ti.rsqrt(r2)
-                        g, phi = self.softening.pair(r2 * ir, ir, T(2.0) / hs, T)
-                        w = self.sm[j] * g
-                        bx -= w * dx
-                        by -= w * dy
-                        bz -= w * dz
-                        if ti.static(with_pot):
-                            bp += ti.select(self.order[j] == i, T(0.0), self.sm[j] * phi)  # no self term
+                t0 = blk * BLOCK_TILES
+                t1 = ti.min(n_tiles, t0 + BLOCK_TILES)
+                run_s, run_e = -1, -1  # a run of consecutive far tiles: one short loop
+                for t in range(t0, t1 + 1):  # t1: a sentinel that ends the last run
+                    far = False
+                    if t < t1:
+                        gap = ti.max(ti.max(self.tile_lo[t] - xi, xi - self.tile_hi[t]), 0.0)
+                        r_far = reach * (hi64 + self.tile_h[t])
+                        far = gap.dot(gap) > r_far * r_far
+                    if far:
+                        if run_s < 0:
+                            run_s = t * TILE
+                        run_e = ti.min(n, (t + 1) * TILE)
+                    else:
+                        if run_s >= 0:
+                            for j in range(run_s, run_e):  # every pair Newtonian: r_ij > support * h_ij
+                                dx = dt[0] - self.sx[0][j]
+                                dy = dt[1] - self.sx[1][j]
+                                dz = dt[2] - self.sx[2][j]
+                                ir = ti.rsqrt(dx * dx + dy * dy + dz * dz)
+                                mir = self.sm[j] * ir
+                                w = mir * ir * ir
+                                bx -= w * dx
+                                by -= w * dy
+                                bz -= w * dz
+                                if ti.static(with_pot):
+                                    bp -= mir
+                            run_s = -1
+                        if t < t1:
+                            for j in range(t * TILE, ti.min(n, (t + 1) * TILE)):
+                                dx = dt[0] - self.sx[0][j]
+                                dy = dt[1] - self.sx[1][j]
+                                dz = dt[2] - self.sx[2][j]
+                                hs = hi + self.sh[j]
+                                # r floored at 1e-6 h_ij keeps 1/r finite for the self pair (its d = 0 adds nothing)
+                                r2 = ti.max(dx * dx + dy * dy + dz * dz, T(2.5e-13) * hs * hs)
+                                ir = ti.rsqrt(r2)
+                                g, phi = self.softening.pair(r2 * ir, ir, T(2.0) / hs, T)
+                                w = self.sm[j] * g
+                                bx -= w * dx
+                                by -= w * dy
+                                bz -= w * dz
+                                if ti.static(with_pot):
+                                    bp += ti.select(self.order[j] == i, T(0.0), self.sm[j] * phi)  # no self term
                 a += ti.Vector([ti.cast(bx, ti.f64), ti.cast(by, ti.f64), ti.cast(bz, ti.f64)])
                 p += ti.cast(bp, ti.f64)
             if ti.static(keep):
