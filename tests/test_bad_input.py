@@ -237,7 +237,13 @@ def test_time_step_collapse_stops_the_run(tmp_path):
 _FUZZ = ["", "abc", "nan", "inf", "-inf", "-1", "1e400", "3kg/s", "None", "0x10", "[1,2]", "1e-400"]
 
 
-@pytest.mark.parametrize("scene", ["sod", "benz1986"])
+def _scene_names():
+    from taichi_sph.scene import available_scenes
+
+    return sorted(available_scenes())
+
+
+@pytest.mark.parametrize("scene", _scene_names())
 def test_fuzzed_parameter_values(scene, tmp_path):
     """Random bad values for every parameter: exit 2 and a line naming the parameter, or a valid run
     set-up (the value was in fact allowed). Checked without running: `params` lists them, and each
@@ -255,9 +261,10 @@ def test_fuzzed_parameter_values(scene, tmp_path):
                 msg = str(exc)
                 assert p.name in msg and "\n" not in msg, msg
     # and one of them through the real command line
-    bad = next(p.name for p in sc.parameters if p.kind in (int, float))
-    proc, _ = taichi_sph("run", scene, "--set", f"{bad}=nan", "--out", str(tmp_path / "o"))
-    _bad(proc, bad)
+    if scene in ("sod", "benz1986"):
+        bad = next(p.name for p in sc.parameters if p.kind in (int, float))
+        proc, _ = taichi_sph("run", scene, "--set", f"{bad}=nan", "--out", str(tmp_path / "o"))
+        _bad(proc, bad)
 
 
 # ------------------------------------------------------------ render / plot / export

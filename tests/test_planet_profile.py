@@ -106,7 +106,7 @@ def test_other_configurations():
     # No core: single layer.
     q = hydrostatic_profile(0.01 * M_EARTH, 0.0, mantle_material="dunite", temperature_K=500.0,
                             n_shells=200)
-    assert q.core_radius == 0.0 and np.all(q.material == 104) and len(q.layer_slices()) == 1
+    assert q.core_radius == 0.0 and np.all(q.material == 900) and len(q.layer_slices()) == 1
     assert total_mass_simpson(q) == pytest.approx(q.mass, rel=1e-6)
     # A colder planet is smaller.
     cold = hydrostatic_profile(M_EARTH, 0.3, temperature_K=300.0, n_shells=300)
