@@ -22,8 +22,12 @@ import shlex
 import sys
 from pathlib import Path
 
-from .params import ParameterError, parse_assignments
-from .scene import available_scenes, load_scene
+try:  # these load Taichi (about a second): Ctrl-C meanwhile ends quietly, as it does later
+    from .params import ParameterError, parse_assignments
+    from .scene import available_scenes, load_scene
+except KeyboardInterrupt:
+    sys.stderr.write("taichi-sph: interrupted\n")
+    raise SystemExit(130) from None
 
 EXIT_BAD_INPUT = 2
 EXIT_RUN_FAILED = 3

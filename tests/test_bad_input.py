@@ -302,3 +302,21 @@ def test_ic_material_ids_follow_swift(tmp_path):
     aneos = _ic(tmp_path / "aneos.hdf5", MaterialIDs=np.full(40, 400))
     proc, _ = taichi_sph("run", "ic_file", "--set", f"ic={aneos}", "--out", str(tmp_path / "o"), "--quiet")
     _bad(proc, "ANEOS forsterite (400)")
+
+
+def test_ctrl_c_while_taichi_loads_is_quiet():
+    """SIGINT 0.3 s after start lands while the CLI imports Taichi (about a second): exit 130,
+    one line, no traceback."""
+    import signal
+    import subprocess
+    import time
+
+    from test_cli import CLI
+
+    proc = subprocess.Popen([*CLI, "scenes"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert "Traceback" not in err, err
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert "interrupted" in err

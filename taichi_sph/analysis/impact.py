@@ -58,6 +58,7 @@ PLANET, DISK, ESCAPING = 0, 1, 2
 
 #: Default material ids counted as iron (100 is SWIFT's Tillotson iron).
 DEFAULT_IRON_IDS = iron_ids()
+ENVELOPE_DENSITY = 0.1  # fraction of the planet's median density below which a member adds no volume
 
 _POT_SAMPLE = 1024  # particles at which the potential is evaluated for the initial centre
 _POT_SOURCES = 16384  # particles whose gravity enters that potential (mass rescaled)
@@ -188,7 +189,8 @@ def _planet_radius(r: np.ndarray, m: np.ndarray, M: float, density, fraction: fl
     if density is not None:
         return (3.0 * M / (4.0 * math.pi * density)) ** (1.0 / 3.0)
     if rho is not None:
-        return float((3.0 / (4.0 * math.pi) * np.sum(m / rho)) ** (1.0 / 3.0))
+        condensed = rho >= ENVELOPE_DENSITY * np.median(rho)
+        return float((3.0 / (4.0 * math.pi) * np.sum(m[condensed] / rho[condensed])) ** (1.0 / 3.0))
     order = np.argsort(r, kind="stable")
     cm = np.cumsum(m[order])
     i = int(np.searchsorted(cm, fraction * M * (1.0 - 1e-12)))
@@ -327,7 +329,10 @@ def classify(
         is the sum of its members' SPH volume elements m_i / rho_i (the particle volume
         of SPH, e.g. Hopkins 2013, MNRAS 428, 2840, sec. 2), R_p = (3 V / (4 pi))^(1/3),
         right for any layering (tested on a settled planet against its hydrostatic
-        profile's radius).
+        profile's radius). Members below ``ENVELOPE_DENSITY`` times the members' median
+        density (vapour, the hot envelope of a post-impact planet) are left out of V:
+        their volumes are large and ill-defined (after the default benz1986 impact, 1.7%
+        of the members, whose volumes would raise R_p from 1.20 to 1.65 R_E).
     criterion : "a_eq" (default, Canup 2004: disk if ``a_eq = h^2/(G M_p) > R_p``) or
         "periapsis" (disk if ``q = a (1 - e) > R_p``).
     link_factor, linking_length : friends-of-friends linking length for clumps, either
