@@ -306,3 +306,34 @@ def test_escaping_clump_is_reported_apart_from_the_orbiting_one(scene):
     assert r.largest_escaping_clump_mass == pytest.approx(m_c, rel=1e-12) and r.largest_escaping_clump_n == 60
     assert impact_metrics(r, PLANETARY)["largest_escaping_clump_mass_lunar"] == pytest.approx(
         m_c * PLANETARY.mass_kg / M_MOON, rel=1e-12)
+
+
+def test_remnant_report_on_a_constructed_snapshot(tmp_path):
+    """tools/remnant_report.py: a granite ball at rest plus 1% of the mass escaping at 5 R_E."""
+    import sys as _sys
+    from pathlib import Path as _Path
+
+    from taichi_sph.io.snapshot import write_snapshot
+
+    _sys.path.insert(0, str(_Path(__file__).resolve().parents[1] / "tools"))
+    from remnant_report import remnant_report
+
+    rng = np.random.default_rng(3)
+    n_ball, n_out = 990, 10
+    ball = _ball(rng, n_ball, 1.0)
+    out = np.tile([5.0, 0.0, 0.0], (n_out, 1)) + 0.01 * rng.normal(size=(n_out, 3))
+    x = np.vstack([ball, out])
+    v = np.zeros_like(x)
+    v[n_ball:, 0] = 3.0 * math.sqrt(2 * G / 5.0)  # three times the escape speed at 5 R_E
+    n = n_ball + n_out
+    m = np.full(n, 1.0 / n)
+    path = tmp_path / "snapshot_0001.hdf5"
+    write_snapshot(path, {"Coordinates": x, "Velocities": v, "Masses": m, "SmoothingLengths": np.full(n, 0.1),
+                          "InternalEnergies": np.full(n, 1e-3), "ParticleIDs": np.arange(n),
+                          "Densities": np.full(n, 0.24), "Pressures": np.zeros(n), "MaterialIDs": np.full(n, 101)},
+                   time=1.0, units=PLANETARY, dim=3, box_size=None, parameters={}, run_name="t")
+    r = remnant_report(path)
+    assert r["bound_mass_largest_remnant_M_E"] == pytest.approx(0.99, rel=1e-9)
+    assert r["mass_fraction_beyond_2R_E"] == pytest.approx(0.01, rel=1e-9)
+    assert r["granite_bound_fraction"] == pytest.approx(0.99, rel=1e-9)
+    assert r["max_density_kg_m3"] == pytest.approx(0.24 * PLANETARY.density, rel=1e-12)
