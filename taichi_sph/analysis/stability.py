@@ -116,7 +116,9 @@ def run_case(name, scale=1.0, out=None) -> dict:
     try:
         sim = Simulation(setup, name=name, parameters=params, progress=False)
     except ValueError as exc:  # initial particles rejected before any step (check_particles)
-        return {"case": name, "n_particles": len(setup.particles["m"]), "completed": False, "failure": str(exc),
+        why = str(exc).split(": ", 1)[-1].replace(": ", ", ")  # without the "scene NAME: " prefix
+        return {"case": name, "n_particles": len(setup.particles["m"]), "completed": False,
+                "failure": f"refused before the first step ({why})",
                 "steps": 0, "energy_error": None, "dt_min": None, "wall_time_s": 0.0, "finite": False}
     t0 = time.perf_counter()
     record = {"case": name, "n_particles": sim.system.n}
