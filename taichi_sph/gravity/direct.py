@@ -164,7 +164,7 @@ class DirectGravity:
         T = self.pair_type
         self.capacity = capacity
         n_tiles = (capacity + TILE - 1) // TILE
-        self.sx = [ti.field(T, capacity) for _ in range(3)]  # sorted sources: offsets from their tile's centre
+        self.sx = [ti.field(T, capacity) for _ in range(3)]  # sorted sources: offsets from their block's centre
         self.sm = ti.field(T, capacity)
         self.sh = ti.field(T, capacity)
         self.order = ti.field(ti.i32, capacity)  # order[k]: the particle in sorted slot k

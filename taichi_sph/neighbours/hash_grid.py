@@ -68,13 +68,12 @@ class HashGrid:
         self.box.from_numpy(np.array(box, dtype=self.np_real))
 
     # ------------------------------------------------------------------ build
-    def build(self, x, n, cells, h=None, scale=1.0, cells_per_support=1.0):
+    def build(self, x, n, cells, h=None, scale=1.0):
         """Bin the first ``n`` positions of ``x``.
 
         ``cells``: the cell size, or one per level (increasing). With ``h``, particle i
-        goes to the first level whose ``cells_per_support`` cells span at least its
-        support ``scale * h_i`` (the last level takes the rest); without, every
-        particle goes to level 0.
+        goes to the first level whose cell is at least its support ``scale * h_i``
+        (the last level takes the rest); without, every particle goes to level 0.
         """
         cells = [float(c) for c in np.atleast_1d(cells)]
         if len(cells) != self.levels:
@@ -102,12 +101,10 @@ class HashGrid:
         self.cells = cells
         self.cell_size.from_numpy(np.array(sizes, dtype=self.np_real))
         self.ncell.from_numpy(np.array(ncell, dtype=np.int32))
-        upper = np.array(cells, dtype=np.float64) * cells_per_support / scale
-        reach = np.minimum(upper * scale, max(cells[-1], cells[0]))  # no support exceeds the last cell
+        upper = np.array(cells, dtype=np.float64) / scale
         upper[-1] = 1e300
-        reach[-1] = cells[-1]
         self.upper.from_numpy(upper.astype(self.np_real))
-        self.level_reach.from_numpy(reach.astype(self.np_real))
+        self.level_reach.from_numpy(np.array(cells, dtype=self.np_real))  # no support in level k exceeds cell k
         if h is None:
             if self._no_h is None:
                 self._no_h = ti.field(self.sorted_pos.dtype, self.capacity)
@@ -263,14 +260,10 @@ class HashGrid:
 class NeighbourSearch(HashGrid):
     """A multi-level :class:`HashGrid` sized from the particles' support radii H = scale * h.
 
-    Level k's cell is 2^k c_0 with c_0 half the median support (times a margin), and a
-    particle goes to the first level whose two cells span its support; the last
+    Level k's cell is 2^k c_0 with c_0 the median support (times a margin); the last
     level's cell is the largest support (times the margin, within half a periodic box).
-    Half-support cells with the gather's distance test visit about a third of the
-    candidates that support-sized cells do.
+    (Half-support cells visit fewer candidates but about five times the cells, and were slower.)
     """
-
-    CELLS_PER_SUPPORT = 1
 
     def __init__(self, capacity, dim, box=(0.0, 0.0, 0.0), levels=5):
         super().__init__(capacity, dim, box, levels=levels)
@@ -281,15 +274,14 @@ class NeighbourSearch(HashGrid):
         H = scale * h.to_numpy()[:n].astype(np.float64)
         periodic = [b for b in self.box_lengths if b > 0]
         half_box = 0.5 * min(periodic) if periodic else math.inf
-        c0 = float(np.median(H)) * margin / self.CELLS_PER_SUPPORT
+        c0 = float(np.median(H)) * margin
         top = float(H.max())
         top = min(top * margin, half_box) if top <= half_box else top * margin  # too large: build() says so
         cells = [min(c0 * 2**k, top) for k in range(self.levels - 1)] + [max(top, c0)]
         self.scale = scale
-        self.build(x, n, cells, h, scale, self.CELLS_PER_SUPPORT)
+        self.build(x, n, cells, h, scale)
 
     def covers(self, h_max_per_level) -> bool:
         """Whether the grid still holds for smoothing lengths that grew after :meth:`rebuild`
         (``h_max_per_level``: the largest h among each level's particles)."""
-        bounds = [c * self.CELLS_PER_SUPPORT for c in self.cells[:-1]] + [self.cells[-1]]
-        return all(self.scale * hm <= c * (1 + 1e-12) for hm, c in zip(h_max_per_level, bounds))
+        return all(self.scale * hm <= c * (1 + 1e-12) for hm, c in zip(h_max_per_level, self.cells))
