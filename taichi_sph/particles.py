@@ -5,7 +5,6 @@ to capacity (Taichi fields cannot be resized), and only those the run's physics
 asks for: a gravity-only orbit has no density or internal energy, a shock tube
 no potential. Host code reads and writes them as numpy arrays by name.
 """
-from __future__ import annotations
 
 from dataclasses import dataclass
 
@@ -76,6 +75,7 @@ class ParticleStore:
         self.real = backend.current().real
         self.np_real = backend.current().numpy_real
         self.fields: dict[str, ti.Field] = {}
+        self._permute = None  # (field names, kernel) of the last permute()
         self.require(*names)
 
     def require(self, *names, like: str | None = None):
@@ -124,6 +124,34 @@ class ParticleStore:
 
     def export(self, names=None) -> dict[str, np.ndarray]:
         return {k: self.get(k) for k in (names or self.fields)}
+
+    def permute(self, order, n: int) -> None:
+        """Reorder every field on the device: entry s becomes old entry ``order[s]`` (``order``
+        an i32 field holding a permutation of 0..n-1). One kernel per set of fields, built
+        when the set changes; one scratch field per kind of field (scalar, vector, integer)."""
+        names = tuple(self.fields)
+        if self._permute is None or self._permute[0] != names:
+            self._permute = (names, self._permute_kernel([self.fields[k] for k in names]))
+        self._permute[1](order, n)
+
+    def _permute_kernel(self, fields):
+        scratch = {}
+        for f in fields:
+            key = (f.dtype, f.n if hasattr(f, "n") else 0)
+            if key not in scratch:
+                scratch[key] = (ti.Vector.field(f.n, f.dtype, self.capacity) if key[1] else
+                                ti.field(f.dtype, self.capacity))
+        tmp = [scratch[(f.dtype, f.n if hasattr(f, "n") else 0)] for f in fields]
+
+        @ti.kernel
+        def permute(order: ti.template(), n: ti.i32):
+            for k in ti.static(range(len(fields))):
+                for s in range(n):
+                    tmp[k][s] = fields[k][order[s]]
+                for s in range(n):
+                    fields[k][s] = tmp[k][s]
+
+        return permute
 
 
 #: Checks of initial-condition arrays: field -> (test on finite values, what the field must be).

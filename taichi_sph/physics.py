@@ -41,6 +41,9 @@ class Physics:
     # initial conditions): the settling's viscous and PdV heating cannot change the thermal profile.
     fixed_temperature: float | None = None
     fixed_energy: bool = False
+    # Every this many steps the particle arrays are sorted by neighbour-grid cell (System.reorder),
+    # so a neighbour gather reads nearby memory; 0: never (hydro runs only; physics unchanged).
+    reorder_every: int = 10
 
     def __post_init__(self):
         if self.dim not in (1, 2, 3):
@@ -63,6 +66,8 @@ class Physics:
                 raise ValueError("fixed_temperature and fixed_energy: choose at most one")
             if not (self.hydro and hasattr(self.eos, "energy_at_temperature")):
                 raise ValueError("fixed_temperature needs hydro with an EOS that has a temperature (Tillotson)")
+        if not (isinstance(self.reorder_every, int) and self.reorder_every >= 0):
+            raise ValueError(f"reorder_every={self.reorder_every!r}: allowed values are integers >= 0")
         if self.fixed_energy and not self.hydro:
             raise ValueError("fixed_energy needs hydro")
         self.box = tuple(float(b) for b in self.box) + (0.0,) * (3 - len(self.box))

@@ -310,8 +310,18 @@ class Simulation:
 
     # ------------------------------------------------------------------ state
     def particles(self) -> dict[str, np.ndarray]:
-        """The particles now, as numpy arrays in internal units, keyed by field name."""
-        return self.system.p.export()
+        """The particles now, as numpy arrays in internal units, keyed by field name, in ID order
+        (the store's own order changes when :meth:`System.reorder` sorts it)."""
+        arrays = self.system.p.export()
+        order = self._id_order(arrays["id"])
+        return arrays if order is None else {k: v[order] for k, v in arrays.items()}
+
+    @staticmethod
+    def _id_order(ids):
+        """The permutation that puts the store's arrays in ID order (None: already in it)."""
+        if np.all(ids[1:] >= ids[:-1]):
+            return None
+        return np.argsort(ids, kind="stable")
 
     def diagnostics(self) -> dict:
         d = self.system.diagnostics()
@@ -333,7 +343,8 @@ class Simulation:
             data.setdefault(name, np.zeros(len(arrays["m"])))
         temperatures = self.system.temperatures()
         if temperatures is not None:
-            data["Temperatures"] = temperatures
+            order = self._id_order(self.system.p.get("id"))
+            data["Temperatures"] = temperatures if order is None else temperatures[order]
         path = snapshot_path(self.out, index)
         physics = self.system.physics
         box = physics.box[: physics.dim]
@@ -596,7 +607,7 @@ class Simulation:
                 "last_checkpoint": self.last_checkpoint.name if self.last_checkpoint else None,
                 "wall_time_s": self._wall_now(), "failed_at": _now_iso()}
         try:
-            arrays = self.particles()
+            arrays = self.system.p.export()  # the store's order: failures name store indices
             i = getattr(exc, "particle", None)
             if i is None:
                 i = _particle_from_message(str(exc))
@@ -700,6 +711,9 @@ class Simulation:
             while self.next_output <= n_out:
                 t_out = t_end * self.next_output / n_out
                 if self.t < t_out * (1 - 1e-12):
+                    reorder = self.system.physics.reorder_every
+                    if reorder and self.steps % reorder == 0:
+                        self.system.reorder()
                     dt = self.integrator.step(t_out - self.t)
                     self.t = t_out if dt >= t_out - self.t else self.t + dt
                     self.steps += 1

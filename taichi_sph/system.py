@@ -82,6 +82,14 @@ class System:
             self._damp(n, self.damping)
         self.rate_evaluations += 1
 
+    def reorder(self) -> None:
+        """Sort every particle field by neighbour-grid cell (IDs travel with the particles), so
+        neighbours sit close in memory. Changes no physics, only the order of sums (round-off).
+        Call between steps: integrators keep their step-to-step state in the particle store."""
+        if self.hydro_on:
+            self.hydro.build_grid(self.p.n)
+            self.p.permute(self.grid.sorted_index, self.p.n)
+
     @ti.kernel
     def _damp(self, n: ti.i32, rate: ti.f64):
         for i in range(n):
