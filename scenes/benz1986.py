@@ -17,7 +17,7 @@ the seed's outcome: disk mass, its iron fraction and impactor share, escaping ma
 bound angular momentum, and the largest bound clump.
 """
 import taichi_sph
-from taichi_sph.ic.impact import impact_parameters, impact_setup
+from taichi_sph.recipes.impact import impact_parameters, impact_setup
 from taichi_sph.params import Param
 
 B_DEFAULT = 0.7  # a grazing impact with about the Earth-Moon angular momentum (docstring)

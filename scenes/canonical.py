@@ -7,7 +7,7 @@ speed, starting 1 h before contact (docs/physics.md section 9).
 import math
 
 import taichi_sph
-from taichi_sph.ic.impact import impact_parameters, impact_setup
+from taichi_sph.recipes.impact import impact_parameters, impact_setup
 
 DESCRIPTION = "canonical Canup-type impact: 0.887 + 0.133 M_earth, 45 degrees, v = v_esc"
 

@@ -15,8 +15,8 @@ import numpy as np
 
 import taichi_sph
 from taichi_sph.eos.materials import check_implemented
-from taichi_sph.ic.impact import impact_monitor
-from taichi_sph.ic.planet import load_body, planet_physics
+from taichi_sph.recipes.impact import impact_monitor
+from taichi_sph.recipes.planet import load_body, planet_physics
 from taichi_sph.params import Param, integration, numerics
 from taichi_sph.units import PLANETARY, R_EARTH
 

@@ -14,7 +14,8 @@ import math
 import numpy as np
 
 import taichi_sph
-from taichi_sph.params import INTEGRATOR_CHOICES, Param, gravity_precision
+from taichi_sph.integrators import NAMES as INTEGRATORS
+from taichi_sph.params import Param, gravity_precision
 
 DESCRIPTION = "two point masses on a Kepler orbit (gravity only) against the analytic orbit"
 
@@ -26,7 +27,7 @@ PARAMETERS = [
     Param("orbits", 10.0, "number of orbital periods simulated", low=0.01, high=1000.0),
     Param("steps_per_orbit", 4000, "step cap P / steps_per_orbit (the step of the fixed-step integrators)",
           low=10, high=10_000_000, kind=int),
-    Param("integrator", "leapfrog", "time integrator", choices=INTEGRATOR_CHOICES, kind=str),
+    Param("integrator", "leapfrog", "time integrator", choices=INTEGRATORS, kind=str),
     Param("rtol", 1e-6, "relative tolerance of the adaptive integrators", low=1e-15, high=1e30),
     Param("atol", 1e-9, "absolute tolerance (in units of the system's size / velocity scale)", low=0.0,
           high=1e30),

@@ -17,7 +17,7 @@ import numpy as np
 import taichi_sph
 from taichi_sph.analysis.profile import profile_errors
 from taichi_sph.eos.materials import names as material_names
-from taichi_sph.ic.planet import escape_speed, planet_physics, settled_planet
+from taichi_sph.recipes.planet import escape_speed, planet_physics, settled_planet
 from taichi_sph.params import Param, integration, numerics
 from taichi_sph.units import PLANETARY
 

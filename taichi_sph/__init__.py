@@ -13,7 +13,7 @@ import importlib
 
 #: public name -> the module that defines it (a module itself where the name is a subpackage)
 _WHERE = {
-    "Simulation": ".simulation", "__version__": ".simulation", "Physics": ".physics", "Setup": ".scene",
+    "Simulation": ".run.simulation", "__version__": ".run.provenance", "Physics": ".physics", "Setup": ".scene",
     "available_scenes": ".scene", "load_scene": ".scene", "Param": ".params", "ParameterError": ".params",
     "cli": ".cli", "hydro": ".hydro",
 }

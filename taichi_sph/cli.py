@@ -201,7 +201,7 @@ def cmd_params(scene_name: str) -> int:
 
 def _check_resume(out: Path, scene, params, args) -> str | None:
     """Compare a --resume with the run's run.json; an error message, or None. Fills in arch/precision."""
-    from .simulation import _normalise
+    from .io.atomic import normalise
 
     path = out / "run.json"
     if not path.is_file():
@@ -215,7 +215,7 @@ def _check_resume(out: Path, scene, params, args) -> str | None:
         if original else ""
     if prev.get("scene") not in (None, scene.name):
         return f"--resume: {out} holds a run of scene {prev.get('scene')!r}, not {scene.name!r}{hint}"
-    mine, theirs = _normalise(params), prev.get("parameters", {})
+    mine, theirs = normalise(params), prev.get("parameters", {})
     if mine != theirs:
         diff = ", ".join(f"{k}={mine.get(k)!r} (run.json: {theirs.get(k)!r})"
                          for k in sorted(set(mine) | set(theirs)) if mine.get(k) != theirs.get(k))
@@ -257,9 +257,9 @@ def run_scene(scene_ref, args, prog=None, command=None) -> int:
         if msg:
             return _bad_input(msg)
     from . import backend
-    from .hydro.sph import HRunaway
-    from .simulation import ResumeError, RunDirError, RunDirLocked, RunInterrupted, Simulation
-    from .system import RunFailure
+    from .run.folder import RunDirError
+    from .run.simulation import ResumeError, RunDirLocked, RunInterrupted, Simulation
+    from .errors import RunFailure
 
     try:
         backend.init(args.arch, args.precision)
@@ -283,7 +283,7 @@ def run_scene(scene_ref, args, prog=None, command=None) -> int:
     except (ResumeError, RunDirError, RunDirLocked) as exc:
         return _bad_input(str(exc))
     except Exception as exc:  # RunFailure (NaN, dt collapse, h runaway) or any other error inside the run
-        what = str(exc) if isinstance(exc, (RunFailure, HRunaway)) else f"{type(exc).__name__}: {exc}"
+        what = str(exc) if isinstance(exc, RunFailure) else f"{type(exc).__name__}: {exc}"
         kept = (f"last good snapshot kept: {out / sim.snapshots[-1]}" if sim.snapshots
                 else "no snapshot was written")
         print(f"taichi-sph: run failed: {what}\n{kept}; details in {out / 'failure.json'}", file=sys.stderr)

@@ -2,6 +2,7 @@
 import math
 from dataclasses import dataclass, field
 
+from . import integrators, kernels
 from .units import parse_quantity
 
 
@@ -69,8 +70,6 @@ class Param:
         return out
 
 
-#: The time integrators (taichi_sph.integrators.INTEGRATORS; listed here so that scenes need not import Taichi).
-INTEGRATOR_CHOICES = ("leapfrog", "rkf12", "rkf45", "pc", "auto")
 #: Pair arithmetic of the direct-sum gravity (taichi_sph.gravity.direct.PRECISIONS).
 GRAVITY_PRECISIONS = ("mixed", "f64")
 
@@ -86,8 +85,8 @@ def gravity_precision(default="mixed"):
 def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravity=False):
     return [
         *([gravity_precision()] if gravity else []),
-        Param("integrator", integrator, "time integrator", choices=INTEGRATOR_CHOICES, kind=str),
-        Param("kernel", kernel, "SPH kernel", choices=("cubic_spline", "wendland_c2", "exponential"), kind=str),
+        Param("integrator", integrator, "time integrator", choices=integrators.NAMES, kind=str),
+        Param("kernel", kernel, "SPH kernel", choices=kernels.NAMES, kind=str),
         Param("n_snapshots", n_snapshots, "snapshots written after the initial one", low=1, high=10000, kind=int),
         Param("rtol", 1e-6, "relative tolerance of the adaptive integrators (rkf12, rkf45, auto)", low=1e-14, high=1.0),
         Param("atol", 1e-9, "absolute tolerance (in units of the state's typical scales)", low=0.0, high=1.0),

@@ -64,7 +64,7 @@ class ParticleStore:
     state), before the first kernel that uses them compiles.
     """
 
-    def __init__(self, capacity: int, dim: int, names):
+    def __init__(self, capacity: int, dim: int, names, permutable: bool = False):
         if capacity < 1:
             raise ValueError(f"capacity={capacity}: must be at least 1")
         if dim not in (1, 2, 3):
@@ -77,6 +77,12 @@ class ParticleStore:
         self.fields: dict[str, ti.Field] = {}
         self._permute = None  # (field names, kernel) of the last permute()
         self.require(*names)
+        # permute()'s scratch, one field per kind, allocated with the store's own fields: a field made
+        # after a kernel ran costs Taichi a new SNode tree, of which a process has a few hundred
+        self._scratch = {}
+        if permutable:
+            for dtype, n in ((self.real, 0), (self.real, dim), (ti.i32, 0)):
+                self._scratch[(dtype, n)] = ti.Vector.field(n, dtype, capacity) if n else ti.field(dtype, capacity)
 
     def require(self, *names, like: str | None = None):
         """Allocate fields by name if missing. ``like=NAME`` allocates new names shaped as NAME."""
@@ -128,20 +134,16 @@ class ParticleStore:
     def permute(self, order, n: int) -> None:
         """Reorder every field on the device: entry s becomes old entry ``order[s]`` (``order``
         an i32 field holding a permutation of 0..n-1). One kernel per set of fields, built
-        when the set changes; one scratch field per kind of field (scalar, vector, integer)."""
+        when the set changes. Only for a store made ``permutable``."""
+        if not self._scratch:
+            raise RuntimeError("permute(): this particle store was not made permutable")
         names = tuple(self.fields)
         if self._permute is None or self._permute[0] != names:
             self._permute = (names, self._permute_kernel([self.fields[k] for k in names]))
         self._permute[1](order, n)
 
     def _permute_kernel(self, fields):
-        scratch = {}
-        for f in fields:
-            key = (f.dtype, f.n if hasattr(f, "n") else 0)
-            if key not in scratch:
-                scratch[key] = (ti.Vector.field(f.n, f.dtype, self.capacity) if key[1] else
-                                ti.field(f.dtype, self.capacity))
-        tmp = [scratch[(f.dtype, f.n if hasattr(f, "n") else 0)] for f in fields]
+        tmp = [self._scratch[(f.dtype, f.n if hasattr(f, "n") else 0)] for f in fields]
 
         @ti.kernel
         def permute(order: ti.template(), n: ti.i32):

@@ -10,7 +10,6 @@ from dataclasses import dataclass, field
 
 from .eos.base import EquationOfState
 from .hydro.viscosity import Viscosity
-from .params import GRAVITY_PRECISIONS
 
 
 @dataclass
@@ -23,7 +22,7 @@ class Physics:
     viscosity: Viscosity | None = field(default_factory=Viscosity)
     gravity: str | None = None  # softening kernel name ("cubic_spline", "exponential") or None
     G: float = 1.0  # Newton's constant in internal units
-    gravity_precision: str = "mixed"  # pair arithmetic of the direct sum: "mixed" (f32 pairs, f64 sums) or "f64"
+    gravity_precision: str = "mixed"  # direct-sum pair arithmetic (gravity.direct.PRECISIONS; checked there)
     box: tuple = (0.0, 0.0, 0.0)  # periodic length per axis; 0 = open
     h_max: float = math.inf  # smoothing-length cap (internal units)
     integrator: str = "leapfrog"
@@ -50,9 +49,6 @@ class Physics:
             raise ValueError(f"dim={self.dim}: allowed values are 1, 2, 3")
         if self.hydro and self.eos is None:
             raise ValueError("hydro needs an equation of state (Physics.eos)")
-        if self.gravity_precision not in GRAVITY_PRECISIONS:
-            raise ValueError(f"gravity_precision={self.gravity_precision!r}: allowed values are "
-                             f"{', '.join(GRAVITY_PRECISIONS)}")
         if self.gravity and self.dim != 3:
             raise ValueError(f"gravity needs dim=3 (got dim={self.dim})")
         if not 0.0 < self.courant <= 1.0:

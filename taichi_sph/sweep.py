@@ -58,7 +58,6 @@ import csv
 import importlib
 import itertools
 import json
-import math
 import os
 import re
 import shutil
@@ -596,7 +595,7 @@ def run_sweep(scene, grid, *, sets=None, out=None, scheduler=None, workers=None,
     """
     plan = plan_sweep(scene, grid, sets, out)
     (plan.out / "runs").mkdir(parents=True, exist_ok=True)
-    from .simulation import write_json_atomic
+    from .io.atomic import write_json_atomic
 
     write_json_atomic(plan.out / "sweep.json", {
         "scene": plan.scene, "grid": plan.grid, "sets": plan.sets,

@@ -29,7 +29,7 @@ class System:
         names = ["x", "v", "a", "m", "h", "id", "dt_i", *extra_fields]
         if self.gravity_on:
             names.append("pot")
-        self.p = ParticleStore(capacity, physics.dim, names)
+        self.p = ParticleStore(capacity, physics.dim, names, permutable=physics.hydro and physics.reorder_every > 0)
         self.kernel = None
         self.hydro = None
         if physics.hydro:

@@ -23,7 +23,8 @@ import numpy as np
 import pytest
 
 import taichi_sph as ts
-from taichi_sph import backend, cli, simulation
+from taichi_sph import backend, cli
+from taichi_sph.run import simulation
 from taichi_sph.io.checkpoint import (
     CheckpointError,
     latest_checkpoint,
@@ -32,7 +33,7 @@ from taichi_sph.io.checkpoint import (
     write_checkpoint,
 )
 from taichi_sph.io.snapshot import list_snapshots
-from taichi_sph.simulation import ResumeError, RunInterrupted
+from taichi_sph.run.simulation import ResumeError, RunInterrupted
 
 PARAMS = {"n": "12", "t_end": "0.05"}  # strings, parsed as the CLI parses them
 EVERY = 5
@@ -318,7 +319,7 @@ def test_timestep_collapse_names_the_limiting_particle(reference, tmp_path):
     physics = sim.system.physics
     floor, physics.dt_min = physics.dt_min, 1.0
     try:
-        with pytest.raises(ts.simulation.RunFailure, match="dt_min"):
+        with pytest.raises(simulation.RunFailure, match="dt_min"):
             sim.run(out=tmp_path / "collapse", t_end=1.0)  # past the state's time (0.05)
     finally:
         physics.dt_min = floor

@@ -288,8 +288,8 @@ def test_add_spin_bad_input():
 def test_L_total_fixes_the_angular_momentum_about_the_centre_of_mass():
     """impact_particles(L_total=...): the particles' total angular momentum about their centre of
     mass is the requested value to 1e-6, also for spinning bodies (their own share is counted)."""
-    from taichi_sph.ic.impact import impact_particles
-    from taichi_sph.ic.planet import Body
+    from taichi_sph.recipes.impact import impact_particles
+    from taichi_sph.recipes.planet import Body
     from taichi_sph.units import PLANETARY
 
     rng = np.random.default_rng(4)

@@ -17,9 +17,9 @@ import pytest
 
 import taichi_sph as ts
 from taichi_sph.integrators import INTEGRATORS, RKF12, RKF45, PredictorCorrector, make_integrator
-from taichi_sph.params import INTEGRATOR_CHOICES
+from taichi_sph.integrators import NAMES
 from taichi_sph.scene import load_scene
-from taichi_sph.simulation import relative_change
+from taichi_sph.run.summary import relative_change
 
 FIXED = dict(rtol=1e30, atol=1e30)
 
@@ -42,7 +42,8 @@ def sod(integrator, rtol=None, **kw):
 
 
 def test_registry_matches_parameter_choices():
-    assert set(INTEGRATORS) == set(INTEGRATOR_CHOICES) == {"leapfrog", "rkf12", "rkf45", "pc", "auto"}
+    assert set(INTEGRATORS) == set(NAMES) == {"leapfrog", "rkf12", "rkf45", "pc", "auto"}
+    assert all(cls.name == name for name, cls in INTEGRATORS.items())
     for name in ("rkf12", "rkf45", "pc", "auto"):
         doc = INTEGRATORS[name].__doc__ or ""
         assert ("Fehlberg 1969" in doc or "Benz (1986)" in doc) and "order" in doc.lower(), name

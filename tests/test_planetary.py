@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import taichi_sph as ts
-from taichi_sph.ic.planet import settled_planet
+from taichi_sph.recipes.planet import settled_planet
 from taichi_sph.units import PLANETARY
 
 IMPACT_KEYS = ("disk_mass_lunar", "disk_iron_fraction", "disk_impactor_fraction", "escaping_mass_lunar",
@@ -183,7 +183,7 @@ def test_planet_radius_from_its_own_density_profile():
     2% of the hydrostatic profile's radius (measured 0.985 of it); the mass-fraction estimate
     r_90 0.9^(-1/3), which assumes a uniform sphere, is 0.864 of it."""
     from taichi_sph.analysis.impact import classify
-    from taichi_sph.ic.planet import planet_physics
+    from taichi_sph.recipes.planet import planet_physics
 
     body = settled_planet(1.0, 0.3, n=600, temperature=2000.0)
     physics = planet_physics(sorted(set(body.mat.tolist())))

@@ -43,5 +43,7 @@ def test_sorted_and_unsorted_orders_give_the_same_physics(tmp_path):
 def test_reorder_every_is_checked():
     import pytest
 
+    from taichi_sph.eos import IdealGas
+
     with pytest.raises(ValueError, match="reorder_every"):
-        ts.Physics(eos=ts.eos.IdealGas(5 / 3), reorder_every=-1)
+        ts.Physics(eos=IdealGas(5 / 3), reorder_every=-1)

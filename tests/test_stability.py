@@ -1,8 +1,12 @@
 """Stiff and extreme cases (issue: stability): each completes with no NaN and energy error under 5%,
 or stops with the clear diagnostic, and this test asserts which."""
+import sys
+from pathlib import Path
+
 import pytest
 
-from taichi_sph.analysis.stability import run_case
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+from stability_cases import run_case  # noqa: E402
 
 COMPLETES = ["toro_strong_shock", "toro_123_near_vacuum", "granite_tension_tension", "granite_tension_floor",
              "granite_tension_cut", "iron_vacuum", "iron_granite_contrast_3", "iron_granite_contrast_1e4",

@@ -1,4 +1,4 @@
-"""Run every stiff/extreme case of taichi_sph.analysis.stability and write docs/stability.md.
+"""Run every stiff/extreme case of tools/stability_cases.py and write docs/stability.md.
 
 Usage: ``python tools/stability_report.py [--scale 1.0] [--out docs/stability.md]``
 (``--scale`` shrinks the cases; the tests run them at 0.1-0.3).
@@ -7,9 +7,9 @@ import argparse
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from taichi_sph.analysis.stability import CASES, run_case  # noqa: E402
+from stability_cases import CASES, run_case  # noqa: E402
 
 
 def main(argv=None):

@@ -416,7 +416,7 @@ def place_particles(profile: PlanetProfile, n: int, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     x_all = np.cbrt(profile.m_enclosed / M)
 
-    edges_r, edges_x, counts, r_sh, x_sh, sl_of_shell = [], [], [], [], [], []
+    edges_r, counts, r_sh, x_sh, sl_of_shell = [], [], [], [], []
     n_done = 0
     for mat_id, sl in profile.layer_slices():
         r = profile.r[sl].copy()

@@ -58,7 +58,7 @@ import math
 import taichi as ti
 
 from ..reduce import BlockSum
-from ..system import RunFailure
+from ..errors import RunFailure
 from .base import Integrator
 
 SAFETY = 0.9

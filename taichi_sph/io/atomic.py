@@ -5,9 +5,12 @@ the block succeeds the file is fsynced, renamed onto the target (``os.replace``
 is atomic on POSIX) and the folder fsynced; when it fails the temporary is removed.
 """
 import contextlib
+import json
 import os
 import uuid
 from pathlib import Path
+
+import numpy as np
 
 
 def fsync_dir(folder) -> None:
@@ -42,3 +45,22 @@ def atomic_path(path):
         tmp.unlink(missing_ok=True)
         raise
     fsync_dir(path.parent)
+
+
+def write_json_atomic(path: Path, data) -> None:
+    """Write JSON via a temporary file in the same folder, renamed into place."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "w") as f:
+            json.dump(data, f, indent=2, default=json_default)
+
+def json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)
+
+
+def normalise(obj):
+    """``obj`` as it reads back from JSON (tuples -> lists, numpy -> Python)."""
+    return json.loads(json.dumps(obj, default=json_default))

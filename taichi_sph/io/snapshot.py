@@ -122,6 +122,22 @@ class Snapshot:
     header: dict
     code: dict = field(default_factory=dict)
 
+#: Internal field name -> SWIFT snapshot dataset name.
+SNAPSHOT_NAMES = {
+    "x": "Coordinates",
+    "v": "Velocities",
+    "m": "Masses",
+    "h": "SmoothingLengths",
+    "u": "InternalEnergies",
+    "id": "ParticleIDs",
+    "rho": "Densities",
+    "P": "Pressures",
+    "mat": "MaterialIDs",
+    "pot": "Potentials",
+    "origin": "Origins",
+}
+
+
 
 def snapshot_path(out_dir: str | os.PathLike, index: int) -> Path:
     """``out_dir/snapshot_NNNN.hdf5`` (SWIFT's default basename and numbering)."""

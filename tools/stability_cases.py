@@ -13,12 +13,12 @@ import time
 
 import numpy as np
 
-from ..errors import RunFailure
-from ..units import PLANETARY, R_EARTH
+from taichi_sph.errors import RunFailure
+from taichi_sph.units import PLANETARY, R_EARTH
 
 
 def _scene_setup(name, **params):
-    from ..scene import load_scene
+    from taichi_sph.scene import load_scene
 
     scene = load_scene(name)
     return scene.setup(scene.resolve(params)), scene.resolve(params)
@@ -33,11 +33,11 @@ def _tillotson_block(material, rho_factor, u, n_side, low_density, contrast_with
 
     With ``contrast_with``, the cube's right half is that material at 1/contrast of the cube's density.
     """
-    from ..eos.materials import material as lookup
-    from ..eos.tillotson import Tillotson
-    from ..ic.lattice import cubic_lattice
-    from ..physics import Physics
-    from ..scene import Setup
+    from taichi_sph.eos.materials import material as lookup
+    from taichi_sph.eos.tillotson import Tillotson
+    from taichi_sph.ic.lattice import cubic_lattice
+    from taichi_sph.physics import Physics
+    from taichi_sph.scene import Setup
 
     units = PLANETARY
     mat = lookup(material)
@@ -110,7 +110,7 @@ CASES = {
 
 def run_case(name, scale=1.0, out=None) -> dict:
     """Run one case; the record says whether it completed, or how it stopped."""
-    from ..simulation import Simulation
+    from taichi_sph.run.simulation import Simulation
 
     setup, params = CASES[name](scale)
     try:

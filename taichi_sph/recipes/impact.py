@@ -1,6 +1,6 @@
 """Two settled bodies on their pre-impact orbit, and the impact's disk analysis as a run monitor.
 
-:func:`impact_particles` places a target and an impactor (:class:`~taichi_sph.ic.planet.Body`)
+:func:`impact_particles` places a target and an impactor (:class:`~taichi_sph.recipes.planet.Body`)
 on the two-body orbit traced back from contact (:mod:`.impact_geometry`), in the
 centre-of-mass frame, tagging each particle's origin (0 target, 1 impactor).
 :func:`impact_monitor` classifies particles as planet, disk or escaping (Canup
@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from ..units import L_EM, PLANETARY
-from .impact_geometry import add_spin, impact_initial_conditions
+from ..ic.impact_geometry import add_spin, impact_initial_conditions
 
 
 def impact_particles(target, impactor, *, v_contact=None, v_contact_over_vesc=None, b=None, angle_deg=None,

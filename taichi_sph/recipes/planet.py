@@ -86,16 +86,16 @@ def planet_physics(materials, *, kernel="cubic_spline", low_density="tension", d
 
 
 def _eta(kernel):
-    from ..kernels import KERNELS
+    from ..kernels import kernel_class
 
-    return KERNELS[kernel].default_eta
+    return kernel_class(kernel).default_eta
 
 
 def build_planet(mass_earth, core_fraction, *, core_material="iron", mantle_material="granite",
                  temperature=None, specific_energy=None, n=2000, kernel="cubic_spline", seed=0,
                  units=PLANETARY) -> Body:
     """Unsettled particles of a hydrostatic planet (``temperature`` K or ``specific_energy`` J/kg)."""
-    from .planet_profile import hydrostatic_profile, place_particles
+    from ..ic.planet_profile import hydrostatic_profile, place_particles
 
     prof = hydrostatic_profile(mass_earth * M_EARTH, core_fraction, core_material, mantle_material,
                                temperature_K=temperature, specific_energy=specific_energy)
@@ -125,7 +125,7 @@ def settle(body: Body, *, kernel="cubic_spline", tol=0.003, max_rounds=10, units
     settled ~5% below the hydrostatic density.
     """
     from ..scene import Setup
-    from ..simulation import Simulation
+    from ..run.simulation import Simulation
 
     G = units.G
     radius = body.meta.get("profile_radius") or body.radius()

@@ -37,16 +37,12 @@ Run directory (``out``)
 SIGINT (Ctrl-C) and SIGTERM stop the run at the next step boundary after
 writing a checkpoint (:class:`RunInterrupted`); a second signal aborts at once.
 """
-import datetime
-import functools
 import json
-import logging
 import math
 import os
 import platform
 import re
 import signal
-import subprocess
 import sys
 import threading
 import time
@@ -54,10 +50,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import backend
-from .integrators import make_integrator
-from .io.atomic import atomic_path
-from .io.checkpoint import (
+from .. import backend
+from ..integrators import make_integrator
+from ..io.atomic import normalise, write_json_atomic
+from ..io.checkpoint import (
     RunDirLocked,
     checkpoint_path,
     finite_or_str,
@@ -67,74 +63,18 @@ from .io.checkpoint import (
     remove_temporaries,
     write_checkpoint,
 )
-from .particles import check_particles
-from .scene import Setup, load_scene
-from .system import RunFailure, System
-from .units import DIMENSIONLESS
-
-__version__ = "0.1.0"
+from ..particles import check_particles
+from ..scene import Setup, load_scene
+from ..system import RunFailure, System
+from ..units import DIMENSIONLESS
+from .folder import RunDirError, check_out_folder
+from .log import RunLog, fmt_duration, now_iso
+from .provenance import __version__, device_info, git_revision, versions
+from .summary import relative_change
 
 __all__ = ["Simulation", "RunFailure", "RunInterrupted", "ResumeError", "RunDirError", "RunDirLocked"]
 
-#: Internal field name -> SWIFT snapshot dataset name.
-SNAPSHOT_NAMES = {
-    "x": "Coordinates",
-    "v": "Velocities",
-    "m": "Masses",
-    "h": "SmoothingLengths",
-    "u": "InternalEnergies",
-    "id": "ParticleIDs",
-    "rho": "Densities",
-    "P": "Pressures",
-    "mat": "MaterialIDs",
-    "pot": "Potentials",
-    "origin": "Origins",
-}
 
-
-def write_json_atomic(path: Path, data) -> None:
-    """Write JSON via a temporary file in the same folder, renamed into place."""
-    with atomic_path(path) as tmp:
-        with open(tmp, "w") as f:
-            json.dump(data, f, indent=2, default=_json_default)
-
-def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    return str(obj)
-
-
-@functools.lru_cache(maxsize=1)
-def git_revision() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).parent, timeout=5).stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
-def relative_change(first: dict, last: dict, peaks: dict, periodic=False) -> dict:
-    """Relative change of the conserved quantities between two diagnostics.
-
-    Mass and energy relative to their initial magnitude; linear and angular
-    momentum relative to |initial value|, or, when that is below 1% of the
-    run's largest sum of |m v| (|m r x v|), relative to that sum. A periodic box
-    does not conserve angular momentum (None).
-    """
-    def vec_change(key, scale_key):
-        d = np.linalg.norm(np.subtract(last[key], first[key]))
-        ref = max(np.linalg.norm(first[key]), 0.01 * peaks[scale_key])
-        return float(d / ref) if ref > 0 else 0.0
-
-    e0 = first["total_energy"]
-    return {
-        "mass": abs(last["mass"] - first["mass"]) / first["mass"],
-        "momentum": vec_change("momentum", "momentum_scale"),
-        "angular_momentum": None if periodic else vec_change("angular_momentum", "angular_momentum_scale"),
-        "energy": abs(last["total_energy"] - e0) / abs(e0) if e0 else abs(last["total_energy"]),
-    }
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -161,101 +101,6 @@ DT_FLOOR = 1e-4
 class ResumeError(ValueError):
     """A checkpoint does not belong to this run (scene, parameters, precision, particle layout),
     or a resume found checkpoints but none of them valid."""
-
-
-class RunDirError(ValueError):
-    """The output folder cannot take this run: not a folder, or an earlier run's outputs are there
-    (neither resume nor overwrite was asked for)."""
-
-
-#: Files and folders that mark an earlier run in an output folder.
-RUN_MARKERS = ("run.json", "summary.json", "log.txt", "failure.json", "checkpoints")
-
-
-def _normalise(obj):
-    """``obj`` as it reads back from JSON (tuples -> lists, numpy -> Python)."""
-    return json.loads(json.dumps(obj, default=_json_default))
-
-
-def _now_iso() -> str:
-    return datetime.datetime.now().astimezone().isoformat(timespec="seconds")
-
-
-def _fmt_duration(seconds: float) -> str:
-    if not math.isfinite(seconds) or seconds < 0:
-        return "?"
-    s = int(round(seconds))
-    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
-
-
-def _versions() -> dict:
-    from importlib import metadata
-
-    out = {"taichi_sph": __version__, "python": platform.python_version()}
-    for pkg in ("taichi", "numpy", "h5py"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = None
-    return out
-
-
-def _device_info(arch: str) -> dict:
-    info = {"arch": arch, "machine": platform.machine(), "platform": platform.platform(),
-            "hostname": platform.node(), "cpu_count": os.cpu_count()}
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    info["cpu"] = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        info["cpu"] = platform.processor() or None
-    if arch == "cuda":
-        try:
-            q = subprocess.run(["nvidia-smi", "--query-gpu=name,memory.total,driver_version", "--format=csv,noheader"],
-                               capture_output=True, text=True, timeout=10)
-            info["gpu"] = [ln.strip() for ln in q.stdout.splitlines() if ln.strip()] or None
-        except (OSError, subprocess.SubprocessError):
-            info["gpu"] = None
-    return info
-
-
-class RunLog(logging.Handler):
-    """``log.txt``: one time-stamped line per progress report or event, flushed as written.
-
-    While open it also takes the package's INFO messages (logger ``taichi_sph``: e.g. each switch
-    of the ``auto`` integrator)."""
-
-    def __init__(self, path: Path, fresh: bool):
-        super().__init__(level=logging.INFO)
-        self.path = Path(path)
-        self.f = open(self.path, "w" if fresh else "a", buffering=1, encoding="utf-8")
-        package = logging.getLogger("taichi_sph")
-        self._package_level = package.level  # restored by close(): the run's log changes nothing after it
-        if package.getEffectiveLevel() > logging.INFO:
-            package.setLevel(logging.INFO)
-        package.addHandler(self)
-
-    def emit(self, record: logging.LogRecord) -> None:
-        self.write(record.getMessage())
-
-    def write(self, message: str) -> None:
-        if self.f is None:
-            return
-        stamp = datetime.datetime.now().strftime("%Y-%m-%d %H:%M:%S")
-        for line in str(message).splitlines() or [""]:
-            self.f.write(f"{stamp}  {line}\n")
-        self.f.flush()
-
-    def close(self) -> None:
-        package = logging.getLogger("taichi_sph")
-        package.removeHandler(self)
-        package.setLevel(self._package_level)
-        if self.f is not None:
-            self.f.close()
-            self.f = None
-        super().close()
 
 
 def _particle_from_message(message: str):
@@ -335,7 +180,7 @@ class Simulation:
 
     # ---------------------------------------------------------------- output
     def write_snapshot(self, index: int) -> Path:
-        from .io.snapshot import snapshot_path, write_snapshot
+        from ..io.snapshot import SNAPSHOT_NAMES, snapshot_path, write_snapshot
 
         arrays = self.particles()
         data = {SNAPSHOT_NAMES[k]: v for k, v in arrays.items() if k in SNAPSHOT_NAMES}
@@ -390,7 +235,7 @@ class Simulation:
             "dt_min_seen": self.dt_min_seen if math.isfinite(self.dt_min_seen) else None,
             "dt_first": self.dt_first,
             "restarts": self.restarts,
-            "written": _now_iso(),
+            "written": now_iso(),
             "version": __version__,
         }
 
@@ -414,13 +259,13 @@ class Simulation:
         shape, else :class:`ResumeError`), then ``integrator.restore(state)``; the
         integrator's ``start()`` is not called again.
         """
-        from .particles import FIELD_SPECS
+        from ..particles import FIELD_SPECS
 
         meta = ckpt.meta
         where = f"checkpoint {ckpt.path}"
         if meta.get("scene") != self.name:
             raise ResumeError(f"{where} is of scene {meta.get('scene')!r}, not {self.name!r}")
-        mine, theirs = _normalise(self.parameters), meta.get("parameters", {})
+        mine, theirs = normalise(self.parameters), meta.get("parameters", {})
         if mine != theirs:
             diff = [f"{k}={mine.get(k)!r} here, {theirs.get(k)!r} there"
                     for k in sorted(set(mine) | set(theirs)) if mine.get(k) != theirs.get(k)]
@@ -473,7 +318,7 @@ class Simulation:
         from the restored fields, e.g. ``system.timestep()``, never change them). An integrator without one
         whose ``start()`` differs from the base class's is started again (``start()`` re-evaluates the rates,
         so the resumed run may then differ from an uninterrupted one in the last bits)."""
-        from .integrators.base import Integrator
+        from ..integrators.base import Integrator
 
         integ = self.integrator
         if callable(getattr(integ, "resume", None)):
@@ -494,24 +339,10 @@ class Simulation:
 
     def _prepare_out(self, resume, overwrite, t_end, n_out, command, checkpoint_every, checkpoint_wall):
         """Lock the folder, clean temporaries, restore a checkpoint (resume), write run.json, open log.txt."""
-        from .io.snapshot import list_snapshots
+        from ..io.snapshot import list_snapshots
 
         out = self.out
-        if out.exists() and not out.is_dir():
-            raise RunDirError(f"--out {out}: exists and is not a folder")
-        if not resume and not overwrite and out.is_dir():
-            earlier = sorted(p.name for p in out.iterdir() if p.name in RUN_MARKERS or p.name.startswith("snapshot_"))
-            if earlier:
-                raise RunDirError(f"--out {out}: holds an earlier run ({', '.join(earlier[:4])}"
-                                  f"{', ...' if len(earlier) > 4 else ''}); continue it with --resume, "
-                                  "replace it with --overwrite, or choose another folder")
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-            probe = out / ".taichi-sph-write-test"
-            probe.touch()
-            probe.unlink()
-        except OSError as exc:
-            raise RunDirError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
+        check_out_folder(out, resume, overwrite)
         self._lock = lock_run_dir(out)
         try:
             stale = remove_temporaries(out)
@@ -554,7 +385,7 @@ class Simulation:
                             f"integrator={self.integrator.name}")
         else:
             self._log.write(f"resume from {ckpt.path.relative_to(out)}: step {self.steps}, t={self.t:.6g}, "
-                            f"next snapshot {self.next_output}, wall used {_fmt_duration(self.wall_used)}")
+                            f"next snapshot {self.next_output}, wall used {fmt_duration(self.wall_used)}")
         for msg in self._pending:
             self._log.write(msg)
         self._pending = []
@@ -562,7 +393,7 @@ class Simulation:
 
     def _write_run_json(self, ckpt, command, t_end, n_out, checkpoint_every, checkpoint_wall):
         path = self.out / "run.json"
-        session = {"start_time": _now_iso(), "command": command if command is not None else list(sys.argv),
+        session = {"start_time": now_iso(), "command": command if command is not None else list(sys.argv),
                    "pid": os.getpid(), "arch": self.backend.arch, "hostname": platform.node(),
                    "resumed_from": ckpt.path.name if ckpt else None, "step": self.steps, "t": self.t}
         data = None
@@ -584,8 +415,8 @@ class Simulation:
                 "command": session["command"],
                 "cwd": os.getcwd(),
                 "start_time": session["start_time"],
-                "device": _device_info(self.backend.arch),
-                "versions": _versions(),
+                "device": device_info(self.backend.arch),
+                "versions": versions(),
                 "git_revision": git_revision(),
                 "checkpoint_every": checkpoint_every,
                 "checkpoint_wall_s": checkpoint_wall,
@@ -605,7 +436,7 @@ class Simulation:
                 "step": self.steps, "time": self.t, "dt_next": getattr(self.integrator, "dt_next", None),
                 "last_snapshot": self.snapshots[-1] if self.snapshots else None,
                 "last_checkpoint": self.last_checkpoint.name if self.last_checkpoint else None,
-                "wall_time_s": self._wall_now(), "failed_at": _now_iso()}
+                "wall_time_s": self._wall_now(), "failed_at": now_iso()}
         try:
             arrays = self.system.p.export()  # the store's order: failures name store indices
             i = getattr(exc, "particle", None)
@@ -765,7 +596,7 @@ class Simulation:
             if self.out:
                 write_json_atomic(self.out / "summary.json", self.summary)
                 if status == "completed":
-                    self._event(f"completed: {self.steps} steps, t={self.t:.6g}, wall {_fmt_duration(wall)}")
+                    self._event(f"completed: {self.steps} steps, t={self.t:.6g}, wall {fmt_duration(wall)}")
                 if self._log is not None:
                     self._log.close()
                     self._log = None
@@ -785,7 +616,7 @@ class Simulation:
         eta = (t_end - self.t) / sim_rate if sim_rate > 0 else math.inf
         pct = 100.0 * self.t / t_end if t_end else 100.0
         self._log.write(f"step {self.steps}  t={self.t:.6g}/{t_end:.6g} ({pct:.1f}%)  dt={dt:.3e}  "
-                        f"steps/s={rate:.3g}  elapsed {_fmt_duration(self._wall_now())}  ETA {_fmt_duration(eta)}")
+                        f"steps/s={rate:.3g}  elapsed {fmt_duration(self._wall_now())}  ETA {fmt_duration(eta)}")
         self._log_step, self._log_wall = self.steps, now
 
     def _record(self):

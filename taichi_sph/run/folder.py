@@ -1,0 +1,34 @@
+"""The output folder of a run: what marks an earlier run there, and the policy that protects it.
+
+A fresh run never writes into a folder that holds an earlier run's outputs unless asked to
+(``--overwrite``) or continuing it (``--resume``); the folder must be writable before anything starts.
+"""
+from pathlib import Path
+
+
+class RunDirError(ValueError):
+    """The output folder cannot take this run: not a folder, or an earlier run's outputs are there
+    (neither resume nor overwrite was asked for)."""
+
+
+#: Files and folders that mark an earlier run in an output folder.
+RUN_MARKERS = ("run.json", "summary.json", "log.txt", "failure.json", "checkpoints")
+
+
+def check_out_folder(out: Path, resume: bool, overwrite: bool) -> None:
+    """Raise :class:`RunDirError` unless ``out`` can take this run; create it."""
+    if out.exists() and not out.is_dir():
+        raise RunDirError(f"--out {out}: exists and is not a folder")
+    if not resume and not overwrite and out.is_dir():
+        earlier = sorted(p.name for p in out.iterdir() if p.name in RUN_MARKERS or p.name.startswith("snapshot_"))
+        if earlier:
+            raise RunDirError(f"--out {out}: holds an earlier run ({', '.join(earlier[:4])}"
+                              f"{', ...' if len(earlier) > 4 else ''}); continue it with --resume, "
+                              "replace it with --overwrite, or choose another folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".taichi-sph-write-test"
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise RunDirError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
