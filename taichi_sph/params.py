@@ -74,6 +74,10 @@ class Param:
 GRAVITY_PRECISIONS = ("mixed", "f64")
 
 
+#: How steps are chosen: one for all particles, or each its own power-of-two bin (integrators/leapfrog_bins.py).
+TIMESTEPS = ("global", "individual")
+
+
 def gravity_precision(default="mixed"):
     """The parameter of every scene with self-gravity."""
     return Param("gravity_precision", default, "gravity pair arithmetic: mixed (f32 pairs, f64 sums) or f64",
@@ -82,10 +86,12 @@ def gravity_precision(default="mixed"):
 
 #: Parameters every hydro scene accepts (numerics switches shared by all scenes); ``gravity=True``
 #: adds :func:`gravity_precision`.
-def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravity=False):
+def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravity=False, timestep="global"):
     return [
         *([gravity_precision()] if gravity else []),
         Param("integrator", integrator, "time integrator", choices=integrators.NAMES, kind=str),
+        Param("timestep", timestep, "global (one step for all) or individual (power-of-two time bins; leapfrog)",
+              choices=TIMESTEPS, kind=str),
         Param("kernel", kernel, "SPH kernel", choices=kernels.NAMES, kind=str),
         Param("n_snapshots", n_snapshots, "snapshots written after the initial one", low=1, high=10000, kind=int),
         Param("rtol", 1e-6, "relative tolerance of the adaptive integrators (rkf12, rkf45, auto)", low=1e-14, high=1.0),
@@ -113,7 +119,7 @@ def viscosity(p: dict):
 def integration(p: dict) -> dict:
     """The Physics keywords of the numerics (integrator, tolerances, gravity precision where the
     scene has it), from parameters made by :func:`numerics`."""
-    out = {"integrator": p["integrator"], "rtol": p["rtol"], "atol": p["atol"]}
+    out = {"integrator": p["integrator"], "rtol": p["rtol"], "atol": p["atol"], "timestep": p["timestep"]}
     if "gravity_precision" in p:
         out["gravity_precision"] = p["gravity_precision"]
     return out

@@ -52,6 +52,11 @@ FIELD_SPECS = {
         FieldSpec("T", doc="temperature estimate (K), for output"),
         FieldSpec("balsara", doc="Balsara (1995) switch factor f_i"),
         FieldSpec("h_done", integer=True, doc="1 once the grad-h iteration converged this step"),
+        FieldSpec("active", integer=True, doc="1 if the particle's step ends now (individual time steps)"),
+        FieldSpec("time_bin", integer=True, doc="time bin k: the particle's step is the block's / 2^k"),
+        FieldSpec("bin_new", integer=True, doc="the bin a particle's own limits ask for (before the limiter)"),
+        FieldSpec("tick_start", integer=True, doc="start of the particle's step, in ticks of the block"),
+        FieldSpec("tick_end", integer=True, doc="end of the particle's step, in ticks of the block"),
     )
 }
 

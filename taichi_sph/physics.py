@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 from .eos.base import EquationOfState
 from .hydro.viscosity import Viscosity
+from .params import TIMESTEPS
 
 
 @dataclass
@@ -26,6 +27,7 @@ class Physics:
     box: tuple = (0.0, 0.0, 0.0)  # periodic length per axis; 0 = open
     h_max: float = math.inf  # smoothing-length cap (internal units)
     integrator: str = "leapfrog"
+    timestep: str = "global"  # "global": one step for all; "individual": power-of-two time bins (leapfrog, hydro)
     courant: float = 0.3  # C in dt <= C h / v_signal (Monaghan 1992)
     accel_factor: float = 0.3  # dt <= accel_factor sqrt(h / |a|)
     dt_min: float = 0.0  # a step below this floor stops the run (internal time units)
@@ -62,6 +64,14 @@ class Physics:
                 raise ValueError("fixed_temperature and fixed_energy: choose at most one")
             if not (self.hydro and hasattr(self.eos, "energy_at_temperature")):
                 raise ValueError("fixed_temperature needs hydro with an EOS that has a temperature (Tillotson)")
+        if self.timestep not in TIMESTEPS:
+            raise ValueError(f"timestep={self.timestep!r}: allowed values are {', '.join(TIMESTEPS)}")
+        if self.timestep == "individual":
+            if self.integrator != "leapfrog":
+                raise ValueError(f"timestep=individual needs integrator=leapfrog (got {self.integrator}): "
+                                 "the Runge-Kutta and predictor-corrector integrators take global steps")
+            if not self.hydro:
+                raise ValueError("timestep=individual needs hydro (a gravity-only run keeps global steps)")
         if not (isinstance(self.reorder_every, int) and self.reorder_every >= 0):
             raise ValueError(f"reorder_every={self.reorder_every!r}: allowed values are integers >= 0")
         if self.fixed_energy and not self.hydro:

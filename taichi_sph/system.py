@@ -54,6 +54,27 @@ class System:
         self.dt_min_field = ti.field(self.p.real, ())
         self.bad_field = ti.field(ti.i32, ())
         self.rate_evaluations = 0
+        self._active_list = None  # indices of the active particles (individual time steps, gravity)
+        self._n_active = ti.field(ti.i32, ())
+
+    def use_active_set(self) -> None:
+        """Compute rates for the particles whose ``active`` flag is set (individual time steps);
+        call before the first kernel compiles. Hydro runs only (a gravity-only run keeps global steps)."""
+        if not self.hydro_on:
+            raise ValueError("timestep=individual needs hydro (a gravity-only run keeps global steps)")
+        if self.damping:
+            raise ValueError("timestep=individual cannot be combined with damping (a relaxation)")
+        self.p.require("active")
+        self._active_list = ti.field(ti.i32, self.p.capacity)
+
+    @ti.kernel
+    def _list_active(self, n: ti.i32) -> ti.i32:
+        # The list's order may vary (atomic slots); each target's force does not depend on it.
+        self._n_active[None] = 0
+        for i in range(n):
+            if self.p.active[i]:
+                self._active_list[ti.atomic_add(self._n_active[None], 1)] = i
+        return self._n_active[None]
 
     @staticmethod
     def _h_tol(physics) -> float:
@@ -70,14 +91,20 @@ class System:
 
     # ------------------------------------------------------------------ rates
     def rates(self) -> None:
-        """Accelerations (and du/dt) at the current state."""
+        """Accelerations (and du/dt) at the current state: of every particle, or, when the store
+        has an ``active`` field (individual time steps), of the active ones (the others keep theirs)."""
         n = self.p.n
         if self.hydro_on:
             self.hydro.rates(n)
         else:
             self.p.a.fill(0.0)
         if self.gravity_on:  # the potential is only needed for diagnostics: see potential()
-            self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a, None, n)
+            n_active = self._list_active(n) if self.p.has("active") else n
+            if n_active < n:
+                self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a, None, n,
+                                        targets=self._active_list, n_targets=n_active)
+            else:  # all: the direct sum's own order (and its exact momentum in mixed precision)
+                self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a, None, n)
         if self.damping:
             self._damp(n, self.damping)
         self.rate_evaluations += 1
@@ -89,6 +116,7 @@ class System:
         if self.hydro_on:
             self.hydro.build_grid(self.p.n)
             self.p.permute(self.grid.sorted_index, self.p.n)
+            self.hydro.build_grid(self.p.n)  # the grid indexes the new order
 
     @ti.kernel
     def _damp(self, n: ti.i32, rate: ti.f64):

@@ -330,14 +330,16 @@ def test_timestep_collapse_names_the_limiting_particle(reference, tmp_path):
 
 
 # --------------------------------------------------------------------------- every integrator
-@pytest.mark.parametrize("integrator", ["rkf12", "rkf45", "pc", "auto"])
-def test_every_integrator_resumes_bit_identically(integrator, tmp_path):
+@pytest.mark.parametrize("integrator,timestep", [("rkf12", "global"), ("rkf45", "global"), ("pc", "global"),
+                                                ("auto", "global"), ("leapfrog", "individual")])
+def test_every_integrator_resumes_bit_identically(integrator, timestep, tmp_path):
     """A hydro run (sedov, 12^3) stopped at step 6 and resumed from its checkpoint ends bit-identical
     to an uninterrupted run, for the adaptive and predictor-corrector integrators too (their error
-    scales are deterministic sums: taichi_sph.reduce)."""
+    scales are deterministic sums: taichi_sph.reduce) and for individual time steps (the bins, ticks
+    and kick state are particle fields; the block is the integrator's state)."""
     if backend.current().arch != "cpu":
         pytest.skip("bit-identical restarts are promised on the CPU backend")
-    params = {**PARAMS, "t_end": "0.02", "integrator": integrator, "rtol": "1e-4"}
+    params = {**PARAMS, "t_end": "0.02", "integrator": integrator, "rtol": "1e-4", "timestep": timestep}
     ref_out = tmp_path / "ref"
     ref_sim = ts.Simulation.from_scene("sedov", progress=False, **params)
     ref_sim.run(out=ref_out, checkpoint_every=3)

@@ -10,7 +10,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "taichi_sph"
 
 #: Lowest first; a module's layer is that of its top-level name under taichi_sph.
 LAYERS = [
-    ("base", {"units", "backend", "errors", "reduce"}),
+    ("base", {"units", "backend", "errors", "reduce", "registry"}),
     ("physics modules", {"kernels", "eos", "gravity", "neighbours", "particles"}),
     ("hydro", {"hydro"}),
     ("system", {"physics", "params", "system", "integrators"}),

@@ -15,9 +15,14 @@ f64 need two):
   benchmark is made by ``python ../shared/tools/make_impact_ic.py 30000 ic.hdf5``
   with WoMa from pip), broken into neighbour build / density / EOS / forces /
   gravity / the rest (integrator kicks and drifts, time step, host syncs), beside
-  SWIFT's recorded 0.44 s per all-active step on the same file and machine class.
+  SWIFT's recorded 0.44 s per all-active step on the same file and machine class;
+* ``--race``: the whole run SWIFT timed, ``taichi-sph run ic_file --set ic=FILE --set
+  t_end=4000s`` with global and with individual time steps (``--timesteps``), each in a fresh
+  process: wall, steps, particle updates, updates/s, energy and angular-momentum drift, beside
+  SWIFT's recorded figures for the same file (192 s wall, 661 steps, 10.16 M updates, 2 threads).
 
-Usage: ``python tools/bench.py [--parts gravity hydro impact step] [--ic FILE] [--quick]``.
+Usage: ``python tools/bench.py [--parts gravity hydro impact step] [--ic FILE] [--quick]``, or
+``python tools/bench.py --race --ic FILE [--timesteps global individual]``.
 Timings are best-of-repeats after a warm-up (compilation excluded). The machines
 are shared: run it twice and compare.
 """
@@ -32,6 +37,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SWIFT_STEP_S = 0.44  # SWIFT, 2 threads, all-active step on the 31,740-particle IC (make_impact_ic.py docstring)
+SWIFT_RACE = {"wall_s": 192.0, "steps": 661, "particle_updates": 10.16e6, "energy": 1.2e-3}  # t = 0-4000 s, same IC
 
 
 def _sync():
@@ -187,6 +193,34 @@ def _run_child(part, precision, sizes, steps, ic):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def race(ic, timesteps, t_end="4000s"):
+    """SWIFT's benchmark run, once per time-step mode, each a CLI run in a fresh folder."""
+    import tempfile
+
+    rows = [{"code": "SWIFT (recorded)", "timestep": "bins", **SWIFT_RACE,
+             "updates_per_s": SWIFT_RACE["particle_updates"] / SWIFT_RACE["wall_s"]}]
+    cli = Path(sys.executable).with_name("taichi-sph")
+    for mode in timesteps:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "race"
+            cmd = [str(cli), "run", "ic_file", "--set", f"ic={ic}", "--set", f"t_end={t_end}",
+                   "--set", f"timestep={mode}", "--out", str(out), "--quiet"]
+            t0 = time.perf_counter()
+            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+            wall = time.perf_counter() - t0
+            if proc.returncode != 0:
+                raise RuntimeError(f"race ({mode}) failed:\n{proc.stderr[-2000:]}")
+            s = json.loads((out / "summary.json").read_text())
+        c = s["counters"]
+        updates = c.get("particle_updates", s["steps"] * s["n_particles"])
+        rows.append({"code": "taichi-sph", "timestep": mode, "wall_s": s["wall_time_s"], "steps": s["steps"],
+                     "particle_updates": updates, "energy": s["conservation"]["energy"],
+                     "angular_momentum": s["conservation"]["angular_momentum"],
+                     "updates_per_s": updates / s["wall_time_s"], "process_wall_s": wall,
+                     "vs_swift_wall": s["wall_time_s"] / SWIFT_RACE["wall_s"]})
+    return rows
+
+
 def _print_table(title, rows):
     print(f"\n{title}")
     keys = list(dict.fromkeys(k for r in rows for k in r))
@@ -205,12 +239,20 @@ def main(argv=None):
     ap.add_argument("--precision", default="f64", help=argparse.SUPPRESS)
     ap.add_argument("--sizes", nargs="+", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--steps", type=int, default=5, help="timed steps per size")
+    ap.add_argument("--race", action="store_true", help="SWIFT's benchmark run (needs --ic), instead of the parts")
+    ap.add_argument("--timesteps", nargs="+", default=["global", "individual"], choices=("global", "individual"))
+    ap.add_argument("--t-end", default="4000s", help="the race's simulated span (SWIFT's: 4000s)")
     args = ap.parse_args(argv)
     if args.child:
         print(json.dumps(_child(args.child, args.precision, args.sizes, args.steps, args.ic), default=float))
         return 0
     print(f"machine: {platform.processor() or platform.machine()}, {platform.system()}, python "
           f"{platform.python_version()}, CPU backend")
+    if args.race:
+        if not args.ic:
+            ap.error("--race needs --ic FILE (make it with `python ../shared/tools/make_impact_ic.py 30000 ic.hdf5`)")
+        _print_table(f"race: ic_file to {args.t_end}", race(args.ic.resolve(), args.timesteps, args.t_end))
+        return 0
     sizes = {"hydro": [12, 20] if args.quick else [24, 40],
              "gravity": [1024, 2048] if args.quick else [4096, 32768, 131072],
              "impact": [600, 1500] if args.quick else [1500, 3008], "step": [0]}

@@ -156,6 +156,14 @@ class SPHHydro:
     def _reset_done(self, n: ti.i32):
         for i in range(n):
             self.p.h_done[i] = 0
+            if ti.static(self.masked):  # individual time steps: only active particles are solved
+                self.p.h_done[i] = 1 - self.p.active[i]
+
+    @property
+    def masked(self) -> bool:
+        """Whether density and forces are computed for the active particles only (the store has
+        an ``active`` field: individual time steps); read when the kernels compile."""
+        return self.p.has("active")
 
     def build_grid(self, n: int) -> None:
         """Rebin the particles by position and kernel support."""
@@ -243,16 +251,21 @@ class SPHHydro:
 
     @ti.kernel
     def compute_forces(self, n: ti.i32):
-        """Set a (hydro part) and du/dt; vsig = max |mu_ij| for the Courant condition."""
+        """Set a (hydro part) and du/dt; vsig = max |mu_ij| for the Courant condition (of the active
+        particles only, with individual time steps)."""
         for i in range(n):
-            acc = ti.Vector([0.0] * (self.dim + 2))
-            self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._force_work, acc)
-            for k in ti.static(range(self.dim)):
-                self.p.a[i][k] = acc[k]
-            self.p.dudt[i] = acc[self.dim]
-            if ti.static(self.hold_energy):
-                self.p.dudt[i] = 0.0
-            self.p.vsig[i] = acc[self.dim + 1]
+            go = 1
+            if ti.static(self.masked):
+                go = self.p.active[i]
+            if go:
+                acc = ti.Vector([0.0] * (self.dim + 2))
+                self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._force_work, acc)
+                for k in ti.static(range(self.dim)):
+                    self.p.a[i][k] = acc[k]
+                self.p.dudt[i] = acc[self.dim]
+                if ti.static(self.hold_energy):
+                    self.p.dudt[i] = 0.0
+                self.p.vsig[i] = acc[self.dim + 1]
 
     def rates(self, n: int) -> None:
         """Density, EOS and forces at the current positions, velocities and energies."""
@@ -271,3 +284,10 @@ class SPHHydro:
     def predict_h(self, i, dt):
         """Drift h with dh/dt = h div v / d (continuity equation and h ~ rho^(-1/d))."""
         self.p.h[i] = ti.min(self.p.h[i] * ti.exp(dt * self.p.divv[i] / self.dim), self.h_max)
+
+    @ti.func
+    def predict_density(self, i, dt):
+        """Drift h and rho of a particle whose density is not recomputed (an inactive neighbour):
+        d rho/dt = -rho div v (continuity), h as :meth:`predict_h`."""
+        self.predict_h(i, dt)
+        self.p.rho[i] *= ti.exp(-dt * self.p.divv[i])

@@ -3,44 +3,43 @@
 ``leapfrog`` (KDK, order 2, 1 force evaluation per step), ``rkf12`` / ``rkf45``
 (adaptive Runge-Kutta-Fehlberg, orders 1 and 4 as propagated), ``pc`` (Euler
 predictor, trapezoidal corrector: order 2, 2 evaluations per step) and ``auto``
-(rkf12 switching to pc when that is cheaper, after Benz 1986).
+(rkf12 switching to pc when that is cheaper, after Benz 1986). With
+``timestep="individual"`` the leapfrog takes power-of-two time bins (:mod:`.leapfrog_bins`);
+the others take global steps.
 
 Adding an integrator is one file (an :class:`Integrator` subclass whose ``name`` is its key)
-and one line in :data:`REGISTRY`. The classes load on first use, so the names are known
+and one line in the registry below. The classes load on first use, so the names are known
 without loading Taichi (scene parameters list them).
 """
 import importlib
 
-#: integrator name -> "module:class" in this package
-REGISTRY = {
+from ..registry import Registry
+
+REGISTRY = Registry(__name__, "integrator", {
     "leapfrog": "leapfrog:Leapfrog",
     "rkf12": "rkf:RKF12",
     "rkf45": "rkf:RKF45",
     "pc": "predictor_corrector:PredictorCorrector",
     "auto": "auto:Auto",
-}
-NAMES = tuple(REGISTRY)
-
-
-def integrator_class(name: str):
-    """The :class:`Integrator` subclass called ``name``."""
-    if name not in REGISTRY:
-        raise ValueError(f"integrator={name!r}: allowed values are {', '.join(REGISTRY)}")
-    module, cls = REGISTRY[name].split(":")
-    return getattr(importlib.import_module(f".{module}", __name__), cls)
+})
+NAMES = REGISTRY.names
+integrator_class = REGISTRY.get
 
 
 def make_integrator(name: str, system):
+    """The integrator ``name`` for ``system``; with ``timestep="individual"`` (leapfrog only, checked
+    by Physics) the leapfrog with time bins."""
+    if system.physics.timestep == "individual":
+        from .leapfrog_bins import LeapfrogBins
+
+        return LeapfrogBins(system)
     return integrator_class(name)(system)
 
 
 def __getattr__(attr):
     """``INTEGRATORS`` (name -> class), ``Integrator`` and the integrator classes, loaded on first use."""
     if attr == "INTEGRATORS":
-        return {name: integrator_class(name) for name in REGISTRY}
+        return REGISTRY.classes()
     if attr == "Integrator":
         return importlib.import_module(".base", __name__).Integrator
-    for name, where in REGISTRY.items():
-        if where.split(":")[1] == attr:
-            return integrator_class(name)
-    raise AttributeError(f"module {__name__!r} has no attribute {attr!r}")
+    return REGISTRY.attribute(attr)

@@ -1,25 +1,30 @@
-"""Spatial-hash neighbour search over an unbounded domain, multi-level for variable h.
+"""Neighbour search over an unbounded domain: cells in a hash table laid out row by row, multi-level for variable h.
 
-Particles are binned into cubic cells, the integer cell coordinates are hashed
-into a table of ~2N buckets (Teschner et al. 2003, "Optimized spatial hashing for
-collision detection"), and particles are counting-sorted by bucket (count, prefix
-sum, scatter: Hockney & Eastwood 1981's linked cells in sorted form). A particle
-thrown far away only changes its hash, never the table size. Each bucket's slice
-is then sorted by particle index, so the visiting order, and so every
-floating-point sum, is the same run after run.
+Particles are binned into cubic cells and counting-sorted by bucket (count, prefix
+sum, scatter: Hockney & Eastwood 1981's linked cells in sorted form). A cell's bucket
+is its linear index in the box of the level's occupied cells, (c - lo + 1) . (1, A, A B)
+with A, B the box's padded extents, folded into a table of ~2N buckets (the low bits):
+within the box the table is a dense grid, so the cells of a row along x are consecutive
+buckets and their particles one contiguous slice; a particle thrown far away folds onto
+the table like a hash (Teschner et al. 2003) and only costs a comparison of cell
+coordinates. Each bucket's slice is sorted by particle index, so the visiting order, and
+so every floating-point sum, is the same run after run.
 
-Levels: so that a few particles with huge h (a hot blast centre, ejecta in
-vacuum) do not make every particle scan huge cells, a grid can hold several
-levels, each with its own cell size; particle i goes to the first level whose
-cell is at least its support H_i. All levels share one table (level k owns
-buckets [k T, (k+1) T)) and one sort. A gather from x_i with reach H_i scans,
-in every level k, ceil(max(H_i, c_k)/c_k) rings of cells (or the level's
-particles directly when that is fewer), which finds every j with
-r_ij < max(H_i, H_j). The level loop runs at run time: one copy of the pair code.
+A gather visits the rows (y, z) of cells within reach and scans each row's slice in
+one loop, keeping the particles whose cell lies in the row's x range; cells farther than
+the reach, face by face and by the row's corner distance, are skipped.
 
-Two cells may share a bucket: the gather compares true cell coordinates before
-using a particle. Axes may be periodic (``box[k] > 0``) with minimum-image
-separations; supports must stay below half the periodic length.
+Levels: so that a few particles with huge h (a hot blast centre, ejecta in vacuum) do
+not make every particle scan huge cells, a grid can hold several levels, each with its
+own cell size; particle i goes to the first level whose cell is at least its support
+H_i. All levels share one table (level k owns buckets [k T, (k+1) T)) and one sort. A
+gather from x_i with reach H_i scans, in every level k, the cells within
+max(H_i, c_k) (or the level's particles directly when that is fewer), which finds every
+j with r_ij < max(H_i, H_j). The level loop runs at run time: one copy of the pair code.
+
+Two cells may share a bucket: the gather compares true cell coordinates before using
+a particle. Axes may be periodic (``box[k] > 0``) with minimum-image separations;
+supports must stay below half the periodic length.
 """
 import math
 
@@ -28,7 +33,6 @@ import taichi as ti
 
 from .. import backend
 
-_PRIMES = (73856093, 19349663, 83492791)
 _MAX_CELL = 1 << 28  # cell coordinates are clamped here (far-away particles share edge cells)
 
 
@@ -63,6 +67,9 @@ class HashGrid:
         self.upper = ti.field(real, levels)  # largest smoothing length a level takes
         self.level_reach = ti.field(real, levels)  # largest support of a level's particles (bound)
         self.count = ti.field(ti.i32, levels)
+        self.cell_lo = ti.Vector.field(dim, ti.i32, levels)  # smallest occupied cell per level and axis
+        self.cell_hi = ti.Vector.field(dim, ti.i32, levels)
+        self.stride = ti.Vector.field(dim, ti.i64, levels)  # linear cell index = (c - lo + 1) . stride
         self.cells = [0.0] * levels
         self._no_h = None  # stands in for h when every particle goes to level 0
         self.box.from_numpy(np.array(box, dtype=self.np_real))
@@ -133,11 +140,16 @@ class HashGrid:
         return c
 
     @ti.func
-    def bucket_of(self, c, lev):
-        key = 0
+    def cell_key(self, c, lev):
+        """Linear index of cell ``c`` in level ``lev``'s padded box of occupied cells (any integer)."""
+        key = ti.cast(0, ti.i64)
         for k in ti.static(range(self.dim)):
-            key ^= c[k] * _PRIMES[k]
-        return lev * self.table_size + (key & (self.table_size - 1))
+            key += ti.cast(c[k] - self.cell_lo[lev][k] + 1, ti.i64) * self.stride[lev][k]
+        return key
+
+    @ti.func
+    def bucket_of(self, c, lev):
+        return lev * self.table_size + ti.cast(self.cell_key(c, lev) & (self.table_size - 1), ti.i32)
 
     @ti.func
     def separation(self, xi, xj):
@@ -155,18 +167,34 @@ class HashGrid:
             self.bucket_count[b] = 0
         for k in range(self.levels):
             self.count[k] = 0
+            for d in ti.static(range(self.dim)):
+                self.cell_lo[k][d] = _MAX_CELL
+                self.cell_hi[k][d] = -_MAX_CELL
         for i in range(n):
             lev = 0
             if by_size:
                 while lev < self.levels - 1 and h[i] > self.upper[lev]:
                     lev += 1
             c = self.cell_of(x[i], lev)
-            b = self.bucket_of(c, lev)
             self.particle_level[i] = lev
             self.particle_cell[i] = c
+            for d in ti.static(range(self.dim)):
+                ti.atomic_min(self.cell_lo[lev][d], c[d])
+                ti.atomic_max(self.cell_hi[lev][d], c[d])
+            ti.atomic_add(self.count[lev], 1)
+        for k in range(self.levels):  # the padded box: one empty cell each side, a full period when periodic
+            s = ti.cast(1, ti.i64)
+            for d in ti.static(range(self.dim)):
+                self.stride[k][d] = s
+                extent = ti.cast(ti.max(self.cell_hi[k][d] - self.cell_lo[k][d], 0), ti.i64) + 3
+                if ti.static(self.periodic[d]):
+                    self.cell_lo[k][d] = 1  # wrapped cells are 0 .. ncell-1: keys (c + 0) . stride
+                    extent = ti.cast(self.ncell[k][d], ti.i64)
+                s *= extent
+        for i in range(n):
+            b = self.bucket_of(self.particle_cell[i], self.particle_level[i])
             self.particle_bucket[i] = b
             ti.atomic_add(self.bucket_count[b], 1)
-            ti.atomic_add(self.count[lev], 1)
 
     @ti.kernel
     def _scan(self):
@@ -221,28 +249,40 @@ class HashGrid:
     @ti.func
     def _gather_level(self, i, xi, reach, lev, work: ti.template(), acc: ti.template()):
         ci = self.cell_of(xi, lev)
-        lo = ti.Vector.zero(ti.i32, self.dim)
+        lo = ti.Vector.zero(ti.i32, self.dim)  # cell offsets from ci within reach, per axis
         hi = ti.Vector.zero(ti.i32, self.dim)
-        n_cells = 1
+        n_cells = ti.cast(1, ti.i64)
         for k in ti.static(range(self.dim)):
-            rings = ti.max(1, ti.ceil(reach / self.cell_size[lev][k], ti.i32))
-            lo[k] = -rings
-            hi[k] = rings
+            size = self.cell_size[lev][k]
             if ti.static(self.periodic[k]):
+                rings = ti.max(1, ti.ceil(reach / size, ti.i32))
+                lo[k] = -rings
+                hi[k] = rings
                 nc = self.ncell[lev][k]
                 if 2 * rings + 1 > nc:  # the rings wrap round: visit each cell of the axis once
                     lo[k] = -ci[k]
                     hi[k] = nc - 1 - ci[k]
-            n_cells *= hi[k] - lo[k] + 1
+            else:  # the cells whose slab along k is within reach (the clamp edge keeps one ring)
+                lo[k] = -1
+                hi[k] = 1
+                if ti.abs(ci[k]) < _MAX_CELL - 1:
+                    s_lo = ti.min(ti.max((xi[k] - reach) / size, -_MAX_CELL), _MAX_CELL)
+                    s_hi = ti.min(ti.max((xi[k] + reach) / size, -_MAX_CELL), _MAX_CELL)
+                    lo[k] = ti.floor(s_lo, ti.i32) - ci[k]
+                    hi[k] = ti.floor(s_hi, ti.i32) - ci[k]
+            n_cells *= ti.cast(hi[k] - lo[k] + 1, ti.i64)
         if n_cells > self.count[lev]:  # fewer particles than cells: take them all
             for s in range(self.bucket_start[lev * self.table_size], self.bucket_start[(lev + 1) * self.table_size]):
                 work(i, self.sorted_index[s], self.separation(xi, self.sorted_pos[s]), acc)
         else:
-            for off in ti.grouped(ti.ndrange(*[(lo[k], hi[k] + 1) for k in range(self.dim)])):
+            base = lev * self.table_size
+            row_len = hi[0] - lo[0] + 1
+            for off in ti.grouped(ti.ndrange(*[(lo[k], hi[k] + 1) if k else (0, 1) for k in range(self.dim)])):
                 c = ci + off
-                # distance from x_i to the cell (open axes; cells at the clamp edge are never skipped)
+                c[0] = ci[0] + lo[0]  # the row's first cell
+                # distance from x_i to the row across the open axes other than x (cells at the clamp edge never skipped)
                 gap2 = ti.cast(0.0, self.sorted_pos.dtype)
-                for k in ti.static(range(self.dim)):
+                for k in ti.static(range(1, self.dim)):
                     if ti.static(not self.periodic[k]):
                         if ti.abs(c[k]) < _MAX_CELL:
                             low = c[k] * self.cell_size[lev][k]
@@ -250,10 +290,27 @@ class HashGrid:
                             gap2 += gap * gap
                 if gap2 < reach * reach:
                     c = self.wrap(c, lev)
-                    b = self.bucket_of(c, lev)
-                    for s in range(self.bucket_start[b], self.bucket_start[b + 1]):
-                        if all(self.sorted_cell[s] == c):
-                            work(i, self.sorted_index[s], self.separation(xi, self.sorted_pos[s]), acc)
+                    first = ti.cast(self.cell_key(c, lev) & (self.table_size - 1), ti.i32)
+                    contiguous = first + row_len <= self.table_size
+                    if ti.static(self.periodic[0]):  # a row that wraps round the period is not one slice
+                        contiguous = contiguous and ci[0] + lo[0] >= 0 and ci[0] + hi[0] < self.ncell[lev][0]
+                    if contiguous:
+                        for s in range(self.bucket_start[base + first], self.bucket_start[base + first + row_len]):
+                            cs = self.sorted_cell[s]
+                            same = cs[0] - c[0] >= 0 and cs[0] - c[0] < row_len
+                            for k in ti.static(range(1, self.dim)):
+                                same = same and cs[k] == c[k]
+                            if same:
+                                work(i, self.sorted_index[s], self.separation(xi, self.sorted_pos[s]), acc)
+                    else:
+                        for dx in range(row_len):
+                            cc = c
+                            cc[0] += dx
+                            cc = self.wrap(cc, lev)
+                            b = self.bucket_of(cc, lev)
+                            for s in range(self.bucket_start[b], self.bucket_start[b + 1]):
+                                if all(self.sorted_cell[s] == cc):
+                                    work(i, self.sorted_index[s], self.separation(xi, self.sorted_pos[s]), acc)
 
 
 @ti.data_oriented

@@ -1,0 +1,250 @@
+"""Leapfrog kick-drift-kick with individual, hierarchical power-of-two time steps ("time bins").
+
+The scheme of Gadget-2 (Springel 2005, MNRAS 364, 1105, sec. 4) and SWIFT (Schaller et al.
+2024, MNRAS 530, 2378, sec. 6.1). Time runs in *blocks* of length Delta, each cut into
+2^K_MAX ticks; particle i takes steps of Delta / 2^k_i (its bin k_i), the largest power-of-two
+fraction of Delta below its own Courant and acceleration limits (System.timestep); Delta is the
+largest particle limit, at most the time to the next output. (Delta as the smallest limit times a
+power of two, so the finest bin fits it exactly, made shorter blocks and cost more updates.) A step
+starts only at a tick that is a multiple of its length, so the bins stay synchronised and every
+particle ends the block together (outputs fall on block ends: Delta <= the time to the next one).
+
+One call of :meth:`step` advances to the next tick at which some particle's step ends:
+
+* drift: every particle, x += v^{1/2} delta; v, u, h, rho of every particle are predicted
+  (v += a delta, u += du/dt delta, h and rho by div v), so inactive neighbours are seen at the
+  current time;
+* the *active* particles (their step ends now) get density, EOS, hydro forces and gravity
+  (gravity from all particles onto the active ones); the others keep a, du/dt;
+* closing half-kick of the active, v = v^{1/2} + a L/2 (L their step), new bins, opening
+  half-kick v^{1/2} = v + a dt_new/2 (Phantom's KDK, Price et al. 2018 eqs. 68-71, per particle).
+
+Time-step limiter: a particle's step is at most ``LIMITER`` (4) times its neighbours' (Saitoh &
+Makino 2009, ApJ 697, L99): a new bin is no coarser than the finest neighbour's minus 2, and an
+inactive neighbour more than 2 bins coarser than an active particle is woken (Durier & Dalla
+Vecchia 2012, MNRAS 419, 465): its step is cut to end when the active one's next step ends; its
+opening kick and drift are corrected to the shortened step when it ends.
+
+With every particle in bin 0 this is the global KDK step. Momentum is no longer conserved to
+round-off (pairs are not updated together); energy and momentum are measured as in every run.
+"""
+import math
+
+import numpy as np
+import taichi as ti
+
+from ..errors import RunFailure
+from .leapfrog import Leapfrog
+
+K_MAX = 24  # ticks per block = 2^K_MAX (bins 0 .. K_MAX)
+HEADROOM = 8  # a block is at most 2^(K_MAX - HEADROOM) of the smallest step at its start
+LIMITER_BINS = 2  # a step is at most 2^2 = 4 times the neighbours' (Saitoh & Makino 2009)
+
+
+@ti.data_oriented
+class LeapfrogBins(Leapfrog):
+    name = "leapfrog"
+    order = 2
+    timestep = "individual"
+
+    def __init__(self, system):
+        super().__init__(system)
+        system.use_active_set()
+        self.p.require("time_bin", "bin_new", "tick_start", "tick_end", "dt_i")
+        self.tick = 0  # ticks of the current block done; 0: at a block boundary (synchronised)
+        self.block = 0.0  # the current block's length Delta (time units)
+        self.substeps = 0
+        self.updates = 0  # particle updates (active particles summed over sub-steps)
+        self.bin_updates = [0] * (K_MAX + 1)
+        self._tick_min = ti.field(ti.i32, ())
+        self.woken = 0  # steps cut short by the limiter
+        self._bin_count = ti.field(ti.i32, K_MAX + 2)  # active particles per bin; [K_MAX + 1]: woken
+        self._deepest = ti.field(ti.i32, ())
+
+    # ---------------------------------------------------------------- kernels
+    @ti.func
+    def _bin_for(self, dt, block):
+        """The coarsest bin whose step block / 2^k fits in dt."""
+        k = 0
+        if dt < block:
+            k = ti.cast(ti.ceil(ti.log(block / dt) / ti.log(2.0) - 1e-12), ti.i32)
+            while k < K_MAX and block / (1 << k) > dt:  # round-off of the logarithm
+                k += 1
+        return ti.min(ti.max(k, 0), K_MAX)
+
+    @ti.kernel
+    def _own_bins(self, n: ti.i32, block: ti.f64, tick: ti.i32, start: ti.i32):
+        """bin_new of the active particles (all at a block start) from their own limits, no coarser than
+        the tick allows (a step starts at a multiple of its length)."""
+        for i in range(n):
+            if start:
+                self.p.active[i] = 1
+            if self.p.active[i]:
+                k = self._bin_for(ti.cast(self.p.dt_i[i], ti.f64), block)
+                while k < K_MAX and tick % (1 << (K_MAX - k)) != 0:
+                    k += 1
+                self.p.bin_new[i] = k
+
+    @ti.func
+    def _limit_work(self, i, j, dx, acc: ti.template()):
+        r2 = dx.dot(dx)
+        hs = self.system.hydro.support * ti.max(self.p.h[i], self.p.h[j])
+        if r2 < hs * hs and j != i:
+            kj = self.p.time_bin[j]
+            if self.p.active[j]:
+                kj = self.p.bin_new[j]
+            acc[0] = ti.max(acc[0], kj)
+            if not self.p.active[j] and kj < acc[1] - LIMITER_BINS:  # too coarse beside i: wake it
+                ti.atomic_min(self.p.tick_end[j], ti.cast(acc[2], ti.i32))
+
+    @ti.kernel
+    def _limit(self, n: ti.i32, tick: ti.i32):
+        """Final bins of the active particles (limiter) and wake-ups of their inactive neighbours."""
+        for i in range(n):
+            if self.p.active[i]:
+                k = self.p.bin_new[i]
+                wake_at = tick + (1 << (K_MAX - k))  # the end of i's new step (before the limiter)
+                acc = ti.Vector([0, k, wake_at], ti.i64)
+                self.system.grid.for_each_neighbour(i, self.p.x[i], self.system.hydro.support * self.p.h[i],
+                                                    self._limit_work, acc)
+                self.p.time_bin[i] = ti.min(ti.max(k, ti.cast(acc[0], ti.i32) - LIMITER_BINS), K_MAX)
+
+    @ti.kernel
+    def _open(self, n: ti.i32, tick: ti.i32, tick_dt: ti.f64):
+        """Opening half-kick of the active particles for their new steps."""
+        for i in range(n):
+            if self.p.active[i]:
+                length = 1 << (K_MAX - self.p.time_bin[i])
+                self.p.tick_start[i] = tick
+                self.p.tick_end[i] = tick + length
+                half = 0.5 * length * tick_dt
+                self.p.v_half[i] = self.p.v[i] + half * self.p.a[i]
+                if ti.static(self.energy):
+                    self.p.u_half[i] = self.p.u[i] + half * self.p.dudt[i]
+
+    @ti.kernel
+    def _next_tick(self, n: ti.i32) -> ti.i32:
+        self._tick_min[None] = 1 << K_MAX
+        for i in range(n):
+            ti.atomic_min(self._tick_min[None], self.p.tick_end[i])
+        return self._tick_min[None]
+
+    @ti.kernel
+    def _drift(self, n: ti.i32, tick_next: ti.i32, delta: ti.f64, tick_dt: ti.f64):
+        """Drift all by delta; flag the particles whose step ends at tick_next; correct the kick and
+        drift of a woken particle to its shortened step (before its a is replaced)."""
+        for k in range(K_MAX + 2):
+            self._bin_count[k] = 0
+        for i in range(n):
+            self.p.x[i] += delta * self.p.v_half[i]
+            self.p.v[i] += delta * self.p.a[i]
+            if ti.static(self.energy):
+                self.p.u[i] += delta * self.p.dudt[i]
+            self.system.hydro.predict_density(i, delta)
+            ends = self.p.tick_end[i] == tick_next
+            self.p.active[i] = ti.select(ends, 1, 0)
+            if ends:
+                planned = 1 << (K_MAX - self.p.time_bin[i])
+                done = tick_next - self.p.tick_start[i]
+                if done < planned:  # woken: the opening kick assumed the planned step
+                    ti.atomic_add(self._bin_count[K_MAX + 1], 1)
+                    cut = 0.5 * (planned - done) * tick_dt
+                    self.p.v_half[i] -= cut * self.p.a[i]
+                    self.p.x[i] -= (cut * done * tick_dt) * self.p.a[i]
+                    if ti.static(self.energy):
+                        self.p.u_half[i] -= cut * self.p.dudt[i]
+
+    @ti.kernel
+    def _close(self, n: ti.i32, tick: ti.i32, tick_dt: ti.f64):
+        """Closing half-kick of the active particles; count them per bin."""
+        for i in range(n):
+            if self.p.active[i]:
+                half = 0.5 * (tick - self.p.tick_start[i]) * tick_dt
+                self.p.v[i] = self.p.v_half[i] + half * self.p.a[i]
+                if ti.static(self.energy):
+                    self.p.u[i] = self.p.u_half[i] + half * self.p.dudt[i]
+                ti.atomic_add(self._bin_count[self.p.time_bin[i]], 1)
+
+    @ti.kernel
+    def _deepest_bin(self, n: ti.i32) -> ti.i32:
+        self._deepest[None] = 0
+        for i in range(n):
+            ti.atomic_max(self._deepest[None], self.p.time_bin[i])
+        return self._deepest[None]
+
+    # ------------------------------------------------------------------- host
+    def _start_block(self, dt_max: float) -> None:
+        dt_i = self.p.get("dt_i").astype(np.float64)
+        dt_lo, dt_hi = float(dt_i.min()), float(dt_i.max())
+        if not (dt_lo > 0 and math.isfinite(dt_lo) and dt_max > 0):
+            raise RunFailure(f"no usable time step: particle limits {dt_lo:.3e} .. {dt_hi:.3e}, time left {dt_max:.3e}")
+        block = min(dt_max, self.system.physics.dt_max, dt_hi, dt_lo * 2.0 ** (K_MAX - HEADROOM))
+        self.block = block
+        n = self.system.n
+        self.system.hydro.build_grid(n)  # the limiter's neighbours at the current positions and h
+        self._own_bins(n, block, 0, 1)
+        self._limit(n, 0)
+        self._open(n, 0, block / 2.0 ** K_MAX)
+
+    def step(self, dt_max: float) -> float:
+        n = self.system.n
+        if self.tick == 0:
+            self._start_block(dt_max)
+        tick_dt = self.block / 2.0 ** K_MAX
+        nxt = int(self._next_tick(n))
+        delta = (nxt - self.tick) * tick_dt
+        self._drift(n, nxt, delta, tick_dt)
+        self.system.rates()
+        self._close(n, nxt, tick_dt)
+        counts = self._bin_count.to_numpy()
+        self.bin_updates = [a + int(b) for a, b in zip(self.bin_updates, counts[: K_MAX + 1])]
+        self.updates += int(counts[: K_MAX + 1].sum())
+        self.woken += int(counts[K_MAX + 1])
+        self.substeps += 1
+        self.accepted += 1
+        self.system.timestep()  # every particle's own limit, dt_i
+        if nxt == 1 << K_MAX:  # the block's end: all synchronised
+            self.tick = 0
+        else:
+            self.tick = nxt
+            self._own_bins(n, self.block, nxt, 0)
+            self._limit(n, nxt)
+            self._open(n, nxt, tick_dt)
+        self.dt_next = self.block / 2.0 ** int(self._deepest_bin(n))  # the smallest step in use
+        return delta
+
+    def start(self) -> None:
+        self.p.active.fill(1)  # the first rates: every particle
+        super().start()
+
+    def resume(self) -> None:
+        """After a checkpoint's restore: nothing to derive (bins, ticks, half-step velocities and the
+        active flags are particle fields; the block and tick are in :meth:`state`)."""
+
+    # -------------------------------------------------------------- counters
+    def counters(self) -> dict:
+        out = super().counters()
+        n = self.system.n
+        out.update({
+            "timestep": "individual",
+            "substeps": self.substeps,
+            "particle_updates": self.updates,
+            "all_active_updates": n * self.substeps,
+            "update_fraction": self.updates / (n * self.substeps) if self.substeps else None,
+            "updates_per_bin": {str(k): c for k, c in enumerate(self.bin_updates) if c},
+            "woken_by_limiter": self.woken,
+        })
+        return out
+
+    def state(self) -> dict:
+        return {**super().state(), "tick": self.tick, "block": self.block, "substeps": self.substeps,
+                "updates": self.updates, "bin_updates": list(self.bin_updates), "woken": self.woken}
+
+    def restore(self, state: dict) -> None:
+        super().restore(state)
+        self.tick = int(state["tick"])
+        self.block = float(state["block"])
+        self.substeps = int(state["substeps"])
+        self.updates = int(state["updates"])
+        self.bin_updates = [int(c) for c in state["bin_updates"]]
+        self.woken = int(state["woken"])

@@ -1,0 +1,70 @@
+"""Individual time steps (integrators/leapfrog_bins.py) against global steps on the same problems.
+
+Sedov (a hot centre in cold gas: the case the limiter exists for) and Sod: the same errors
+within 10% as global steps, with fewer particle updates for Sedov; the limiter keeps every
+particle within 2 bins of its neighbours and wakes inactive particles as the shock reaches them;
+the choice is checked before anything compiles. (Resume across bins: tests/test_checkpoint.py.)
+"""
+import numpy as np
+import pytest
+
+import taichi_sph as ts
+
+
+def _run(scene, timestep, **kw):
+    sim = ts.Simulation.from_scene(scene, progress=False, timestep=timestep, **kw)
+    return sim, sim.run()
+
+
+@pytest.fixture(scope="module")
+def sedov_pair():
+    kw = {"n": 14, "t_end": 0.05}
+    return _run("sedov", "global", **kw), _run("sedov", "individual", **kw)
+
+
+def test_sedov_same_errors_fewer_updates(sedov_pair):
+    (_, glob), (sim, ind) = sedov_pair
+    for key in ("shock_radius_rel_error", "peak_density_ratio", "L1_density"):
+        assert ind["error"][key] == pytest.approx(glob["error"][key], rel=0.10), key
+    c = ind["counters"]
+    assert c["timestep"] == "individual"
+    assert c["particle_updates"] == sum(c["updates_per_bin"].values())
+    # measured (n = 14): 0.14 of the all-active updates, 5.2x fewer than the global run's
+    assert c["particle_updates"] < 0.3 * glob["steps"] * glob["n_particles"]
+    assert len(c["updates_per_bin"]) >= 4  # the bins really spread
+    # energy: measured 6.3e-4 (global 5.2e-4); the scene's requirement is 0.5%
+    assert ind["conservation"]["energy"] < 2e-3
+
+
+def test_limiter_bounds_neighbour_bins_and_wakes_particles(sedov_pair):
+    (_, _), (sim, _) = sedov_pair
+    integ = sim.integrator
+    assert integ.woken > 0  # cold particles in coarse bins were woken as the blast reached them
+    # after a block start no particle's bin is more than 2 coarser than a neighbour's own (the limiter)
+    integ.start()
+    integ._start_block(np.inf)
+    p = sim.system.p
+    bins, own, x, h = p.get("time_bin"), p.get("bin_new"), p.get("x"), p.get("h")
+    support = sim.system.hydro.support
+    assert bins.max() - bins.min() >= 3  # the hot centre is several bins finer than the cold gas
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(x).query_pairs(support * h.max())
+    for i, j in pairs:
+        r = np.linalg.norm(x[i] - x[j])
+        if r < support * max(h[i], h[j]):
+            assert bins[i] >= own[j] - 2 and bins[j] >= own[i] - 2, (i, j, bins[i], own[j], bins[j], own[i])
+
+
+def test_sod_same_errors_as_global_steps():
+    (_, glob), (_, ind) = _run("sod", "global", n=200), _run("sod", "individual", n=200)
+    for key in ("L1_density", "L1_velocity", "L1_pressure"):
+        assert ind["error"][key] == pytest.approx(glob["error"][key], rel=0.10), key
+    assert ind["conservation"]["energy"] < 1e-4  # measured 1e-5 at n = 400 (global 4e-6)
+
+
+@pytest.mark.parametrize("over,message", [({"integrator": "rkf45"}, "needs integrator=leapfrog"),
+                                          ({"timestep": "bins"}, "timestep")])
+def test_timestep_choice_is_checked(over, message):
+    with pytest.raises((ValueError, ts.ParameterError), match=message):
+        ts.Simulation.from_scene("sod", progress=False, **{"timestep": "individual", **over})
