@@ -10,9 +10,10 @@ the table like a hash (Teschner et al. 2003) and only costs a comparison of cell
 coordinates. Each bucket's slice is sorted by particle index, so the visiting order, and
 so every floating-point sum, is the same run after run.
 
-A gather visits the rows (y, z) of cells within reach and scans each row's slice in
-one loop, keeping the particles whose cell lies in the row's x range; cells farther than
-the reach, face by face and by the row's corner distance, are skipped.
+A gather visits the rows (y, z) of cells within reach and inside the level's occupied box,
+and scans each row's slice in one loop; cells farther than the reach, face by face and by
+the row's corner distance, are skipped. Where the level's box fits the table, a slice holds
+exactly the row's cells; elsewhere each particle's cell is compared with the row's.
 
 Levels: so that a few particles with huge h (a hot blast centre, ejecta in vacuum) do
 not make every particle scan huge cells, a grid can hold several levels, each with its
@@ -70,7 +71,9 @@ class HashGrid:
         self.count = ti.field(ti.i32, levels)
         self.cell_lo = ti.Vector.field(dim, ti.i32, levels)  # smallest occupied cell per level and axis
         self.cell_hi = ti.Vector.field(dim, ti.i32, levels)
-        self.stride = ti.Vector.field(dim, ti.i64, levels)  # linear cell index = (c - lo + 1) . stride
+        self.key_lo = ti.Vector.field(dim, ti.i32, levels)  # cell with linear index 0: lo - 1 (open), 0 (periodic)
+        self.stride = ti.Vector.field(dim, ti.i64, levels)  # linear cell index = (c - key_lo) . stride
+        self.dense = ti.field(ti.i32, levels)  # 1: the level's box fits the table (no two of its cells share a bucket)
         self.cells = [0.0] * levels
         self._no_h = None  # stands in for h when every particle goes to level 0
         self.box.from_numpy(np.array(box, dtype=self.np_real))
@@ -148,7 +151,7 @@ class HashGrid:
         """Linear index of cell ``c`` in level ``lev``'s padded box of occupied cells (any integer)."""
         key = ti.cast(0, ti.i64)
         for k in ti.static(range(self.dim)):
-            key += ti.cast(c[k] - self.cell_lo[lev][k] + 1, ti.i64) * self.stride[lev][k]
+            key += ti.cast(c[k] - self.key_lo[lev][k], ti.i64) * self.stride[lev][k]
         return key
 
     @ti.func
@@ -190,11 +193,15 @@ class HashGrid:
             s = ti.cast(1, ti.i64)
             for d in ti.static(range(self.dim)):
                 self.stride[k][d] = s
+                self.key_lo[k][d] = self.cell_lo[k][d] - 1
                 extent = ti.cast(ti.max(self.cell_hi[k][d] - self.cell_lo[k][d], 0), ti.i64) + 3
-                if ti.static(self.periodic[d]):
-                    self.cell_lo[k][d] = 1  # wrapped cells are 0 .. ncell-1: keys (c + 0) . stride
+                if ti.static(self.periodic[d]):  # wrapped cells are 0 .. ncell - 1
+                    self.key_lo[k][d] = 0
+                    self.cell_lo[k][d] = 0
+                    self.cell_hi[k][d] = self.ncell[k][d] - 1
                     extent = ti.cast(self.ncell[k][d], ti.i64)
-                s *= extent
+                s = ti.min(s * extent, ti.i64(1 << 40))  # saturated: far cells only alias, never overflow
+            self.dense[k] = ti.select(s <= self.table_size, 1, 0)
         for i in range(n):
             b = self.bucket_of(self.particle_cell[i], self.particle_level[i])
             self.particle_bucket[i] = b
@@ -266,16 +273,20 @@ class HashGrid:
                 if 2 * rings + 1 > nc:  # the rings wrap round: visit each cell of the axis once
                     lo[k] = -ci[k]
                     hi[k] = nc - 1 - ci[k]
-            else:  # the cells whose slab along k is within reach (the clamp edge keeps one ring)
-                lo[k] = -1
+            else:  # the cells whose slab along k is within reach (the clamp edge keeps one ring), inside
+                lo[k] = -1  # the level's occupied box (the cells beyond are empty)
                 hi[k] = 1
                 if ti.abs(ci[k]) < _MAX_CELL - 1:
                     s_lo = ti.min(ti.max((xi[k] - reach) / size, -_MAX_CELL), _MAX_CELL)
                     s_hi = ti.min(ti.max((xi[k] + reach) / size, -_MAX_CELL), _MAX_CELL)
                     lo[k] = ti.floor(s_lo, ti.i32) - ci[k]
                     hi[k] = ti.floor(s_hi, ti.i32) - ci[k]
-            n_cells *= ti.cast(hi[k] - lo[k] + 1, ti.i64)
-        if n_cells > self.count[lev]:  # fewer particles than cells: take them all
+                lo[k] = ti.max(lo[k], self.cell_lo[lev][k] - ci[k])
+                hi[k] = ti.min(hi[k], self.cell_hi[lev][k] - ci[k])
+            n_cells *= ti.cast(ti.max(hi[k] - lo[k] + 1, 0), ti.i64)
+        if n_cells == 0:  # x_i's reach misses the level's occupied box
+            pass
+        elif n_cells > self.count[lev]:  # fewer particles than cells: take them all
             for s in range(self.bucket_start[lev * self.table_size], self.bucket_start[(lev + 1) * self.table_size]):
                 work(i, self.sorted_index[s], self.separation(xi, self.sorted_pos[s]), acc)
         else:
@@ -298,7 +309,10 @@ class HashGrid:
                     contiguous = first + row_len <= self.table_size
                     if ti.static(self.periodic[0]):  # a row that wraps round the period is not one slice
                         contiguous = contiguous and ci[0] + lo[0] >= 0 and ci[0] + hi[0] < self.ncell[lev][0]
-                    if contiguous:
+                    if contiguous and self.dense[lev]:  # the slice holds exactly the row's cells
+                        for s in range(self.bucket_start[base + first], self.bucket_start[base + first + row_len]):
+                            work(i, self.sorted_index[s], self.separation(xi, self.sorted_pos[s]), acc)
+                    elif contiguous:
                         for s in range(self.bucket_start[base + first], self.bucket_start[base + first + row_len]):
                             cs = self.sorted_cell[s]
                             same = cs[0] - c[0] >= 0 and cs[0] - c[0] < row_len
