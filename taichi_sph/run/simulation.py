@@ -677,6 +677,7 @@ class Simulation:
             "version": __version__,
         }
         if self.system.hydro is not None:
+            summary["eos"] = physics.eos.describe()
             hyd = self.system.hydro
             summary["smoothing"] = {"eta": hyd.eta, "kernel_support_h": hyd.support,
                                     "mean_neighbours": float(np.mean(self.system.p.get("n_ngb"))),
