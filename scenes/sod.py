@@ -11,7 +11,7 @@ import taichi_sph
 from taichi_sph.analysis.exact import riemann_solution
 from taichi_sph.eos.ideal_gas import IdealGas
 from taichi_sph.ic.lattice import cubic_lattice
-from taichi_sph.kernels import kernel_class
+from taichi_sph.kernels import make_kernel
 from taichi_sph.params import Param, integration, numerics, viscosity
 
 DESCRIPTION = "Sod shock tube (1D, or 3D periodic in y, z) against the exact Riemann solution"
@@ -72,7 +72,8 @@ def setup(p):
     v = np.zeros_like(x)
     v[:, 0] = np.where(left, p["v_left"], p["v_right"])
     u = pres / ((p["gamma"] - 1.0) * rho)
-    eta = kernel_class(p["kernel"]).default_eta
+    kernel = make_kernel(p["kernel"], p["dim"])
+    eta = max(kernel.default_eta, 1.2 * kernel.min_eta())  # the exponential kernel in 1D needs more
     h = eta * (m / rho) ** (1.0 / p["dim"])
     physics = taichi_sph.Physics(
         dim=p["dim"], eos=IdealGas(p["gamma"]), kernel=p["kernel"], eta=eta, box=box,

@@ -42,6 +42,9 @@ class Physics:
     # initial conditions): the settling's viscous and PdV heating cannot change the thermal profile.
     fixed_temperature: float | None = None
     fixed_energy: bool = False
+    # Smoothing lengths held at their initial values (the seed's choice, Benz 1986): rho = sum m W(h_i),
+    # Omega = 1, no h iteration and no dh/dt drift.
+    fixed_h: bool = False
     # Every this many steps the particle arrays are sorted by neighbour-grid cell (System.reorder),
     # so a neighbour gather reads nearby memory; 0: never (hydro runs only; physics unchanged).
     reorder_every: int = 10

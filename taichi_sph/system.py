@@ -37,11 +37,16 @@ class System:
 
             self.kernel = make_kernel(physics.kernel, physics.dim)
             eta = physics.eta or self.kernel.default_eta
+            if not physics.fixed_h and eta <= self.kernel.min_eta() * 1.05:
+                raise ValueError(f"eta={eta:g}: with the {physics.kernel} kernel the smoothing-length equation has "
+                                 f"no root for eta <= {self.kernel.min_eta():.3g} (a particle's own kernel peak "
+                                 f"exceeds its density); allowed: eta > {1.05 * self.kernel.min_eta():.3g}, or fixed h")
             self.grid = NeighbourSearch(capacity, physics.dim, physics.box)
             physics.eos.bind(self.units)
             self.hydro = SPHHydro(self.p, self.grid, self.kernel, physics.eos, physics.viscosity,
                                   eta=eta, h_max=physics.h_max, h_tol=self._h_tol(physics),
-                                  fixed_temperature=physics.fixed_temperature, hold_energy=physics.holds_energy)
+                                  fixed_temperature=physics.fixed_temperature, hold_energy=physics.holds_energy,
+                                  fixed_h=physics.fixed_h)
             self.eta = eta
         if self.gravity_on:
             from .gravity.direct import DirectGravity

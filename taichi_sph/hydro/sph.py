@@ -3,7 +3,8 @@
 Equations (Springel & Hernquist 2002, MNRAS 333, 649; Price 2012, JCP 231, 759,
 eqs. 10-12, 33, 35), the seed's scheme (Benz 1986) with grad-h terms:
 
-* density:  rho_i = sum_j m_j W(r_ij, h_i),  h_i = eta (m_i / rho_i)^(1/d), solved by
+* density:  rho_i = sum_j m_j W(r_ij, h_i),  h_i = eta (m_i / rho_i)^(1/d) (or h_i held fixed,
+  Omega_i = 1: the seed's choice, ``fixed_h``), solved by
   Newton-Raphson on f(h) = rho_sum(h) - m_i (eta/h)^d, safeguarded by bisection: each
   iterate narrows a bracket [h_lo, h_hi] of the root (f < 0: h too small), and after
   ``NEWTON_ITERATIONS`` the step is the bracket's geometric midpoint, or, while one end
@@ -45,7 +46,7 @@ class SPHHydro:
               "vsig", "n_ngb", "balsara", "h_done", "pterm")
 
     def __init__(self, particles, grid, kernel, eos, viscosity, eta, h_max, h_tol=1e-4, max_iter=60,
-                 fixed_temperature=None, hold_energy=False):
+                 fixed_temperature=None, hold_energy=False, fixed_h=False):
         self.p = particles.require(*self.FIELDS)
         self.grid = grid
         self.kernel = kernel
@@ -65,6 +66,7 @@ class SPHHydro:
         self.set_u_from_temperature = fixed_temperature is not None  # compile-time switches
         self.fixed_temperature = float(fixed_temperature or 0.0)
         self.hold_energy = hold_energy  # du/dt = 0
+        self.fixed_h = fixed_h  # h never changes: one density pass, Omega = 1
         self.newton_iterations = NEWTON_ITERATIONS  # read when the kernels compile (0: bisect once bracketed)
         self.support = kernel.support
         self.levels = grid.levels
@@ -114,6 +116,8 @@ class SPHHydro:
                 f = rho - rho_h
                 omega = 1.0 + hi / (d * rho) * acc[1]
                 capped = hi >= self.h_max and f < 0.0
+                if ti.static(self.fixed_h):  # h as given: the first pass is the density
+                    capped = True
                 if ti.abs(f) <= self.h_tol * rho_h or capped:
                     self.p.h_done[i] = 1
                     if capped:
@@ -282,8 +286,9 @@ class SPHHydro:
 
     @ti.func
     def predict_h(self, i, dt):
-        """Drift h with dh/dt = h div v / d (continuity equation and h ~ rho^(-1/d))."""
-        self.p.h[i] = ti.min(self.p.h[i] * ti.exp(dt * self.p.divv[i] / self.dim), self.h_max)
+        """Drift h with dh/dt = h div v / d (continuity equation and h ~ rho^(-1/d)); fixed h: none."""
+        if ti.static(not self.fixed_h):
+            self.p.h[i] = ti.min(self.p.h[i] * ti.exp(dt * self.p.divv[i] / self.dim), self.h_max)
 
     @ti.func
     def predict_density(self, i, dt):

@@ -53,6 +53,7 @@ class LeapfrogBins(Leapfrog):
         self.p.require("time_bin", "bin_new", "tick_start", "tick_end", "dt_i")
         self.tick = 0  # ticks of the current block done; 0: at a block boundary (synchronised)
         self.block = 0.0  # the current block's length Delta (time units)
+        self.block_to_output = False
         self.substeps = 0
         self.updates = 0  # particle updates (active particles summed over sub-steps)
         self.bin_updates = [0] * (K_MAX + 1)
@@ -180,6 +181,7 @@ class LeapfrogBins(Leapfrog):
             raise RunFailure(f"no usable time step: particle limits {dt_lo:.3e} .. {dt_hi:.3e}, time left {dt_max:.3e}")
         block = min(dt_max, self.system.physics.dt_max, dt_hi, dt_lo * 2.0 ** (K_MAX - HEADROOM))
         self.block = block
+        self.block_to_output = block == dt_max  # its end is the caller's time limit (an output)
         n = self.system.n
         self.system.hydro.build_grid(n)  # the limiter's neighbours at the current positions and h
         self._own_bins(n, block, 0, 1)
@@ -205,6 +207,8 @@ class LeapfrogBins(Leapfrog):
         self.system.timestep()  # every particle's own limit, dt_i
         if nxt == 1 << K_MAX:  # the block's end: all synchronised
             self.tick = 0
+            if self.block_to_output:  # the exact time left, not the sum of the sub-steps' round-off
+                delta = dt_max
         else:
             self.tick = nxt
             self._own_bins(n, self.block, nxt, 0)
@@ -237,13 +241,15 @@ class LeapfrogBins(Leapfrog):
         return out
 
     def state(self) -> dict:
-        return {**super().state(), "tick": self.tick, "block": self.block, "substeps": self.substeps,
+        return {**super().state(), "tick": self.tick, "block": self.block, "block_to_output": self.block_to_output,
+                "substeps": self.substeps,
                 "updates": self.updates, "bin_updates": list(self.bin_updates), "woken": self.woken}
 
     def restore(self, state: dict) -> None:
         super().restore(state)
         self.tick = int(state["tick"])
         self.block = float(state["block"])
+        self.block_to_output = bool(state["block_to_output"])
         self.substeps = int(state["substeps"])
         self.updates = int(state["updates"])
         self.bin_updates = [int(c) for c in state["bin_updates"]]

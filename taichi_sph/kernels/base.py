@@ -17,12 +17,18 @@ class Kernel:
     support = 2.0  # in units of h
     sigma: dict[int, float] = {}
     default_eta = 1.2  # h = eta (m / rho)^(1/d)  (Price 2012, eq. 10)
+    f0 = 1.0  # f(0), the kernel's peak in units of sigma / h^d (1 for every kernel here)
 
     def __init__(self, dim: int):
         if dim not in (1, 2, 3):
             raise ValueError(f"dim={dim}: allowed values are 1, 2, 3")
         self.dim = dim
         self.norm = self.sigma[dim]
+
+    def min_eta(self) -> float:
+        """The smallest eta for which rho(h) = m (eta/h)^d has a root: eta^d = sigma_d f(0) (below it
+        a particle's own kernel peak exceeds the density its h asks for, at every h)."""
+        return (self.norm * self.f0) ** (1.0 / self.dim)
 
     @ti.func
     def inv_h_pow(self, h):

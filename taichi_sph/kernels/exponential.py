@@ -25,7 +25,11 @@ def tail_fraction(q_cut: float, dim: int) -> float:
 class Exponential(Kernel):
     name = "exponential"
     support = 10.0
-    default_eta = 0.3  # with support 10: ~113 neighbours in 3D, a width like M4 at eta 1.2
+    # The grad-h equation rho(h) = m (eta/h)^d has a root only for eta^d > sigma_d f(0) (eta > 0.342 in
+    # 3D): below that the particle's own kernel peak alone exceeds the density asked for. eta 0.5
+    # (~520 neighbours in 3D within the cut) leaves the self term a third of the density; the
+    # width of M4 at eta 1.2 is eta 0.3, usable with fixed smoothing lengths only (numerics=seed).
+    default_eta = 0.5
 
     def __init__(self, dim: int, support: float | None = None):
         if support is not None:

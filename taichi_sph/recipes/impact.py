@@ -98,20 +98,40 @@ def impact_parameters(*, n, b, v_imp_vesc, t_end=24.0, temperature=2000.0, core_
         Param("low_density", "tension", "Tillotson low-density treatment", choices=("tension", "floor", "cut"),
               kind=str),
         Param("h_max", 0.5, "smoothing-length cap", unit="R_earth", low=0.01, high=100.0),
+        Param("seed", 0, "random seed of the particle placement (one realisation per seed)", low=0,
+              high=2**31 - 1, kind=int),
+        Param("numerics", "modern", "modern (the chosen kernel, grad-h, Balsara switch, the chosen integrator) or "
+              "seed (Benz 1986: exponential kernel, fixed h, Monaghan-Gingold viscosity without Balsara, "
+              "rkf12/pc auto at rtol = atol = 1e-5; overrides kernel and integrator)", choices=NUMERICS, kind=str),
         Param("target_ic", None, "use this relaxed target (snapshot or WoMa/SWIFT IC file)", kind=str),
         Param("impactor_ic", None, "use this relaxed impactor (snapshot or WoMa/SWIFT IC file)", kind=str),
         *numerics(integrator=integrator, kernel=kernel, n_snapshots=n_snapshots, gravity=True),
     ]
 
 
+#: Numerics presets of the impact scenes: today's defaults, or the seed paper's (Benz 1986).
+NUMERICS = ("modern", "seed")
+SEED_NUMERICS = {"kernel": "exponential", "integrator": "auto", "rtol": 1e-5, "atol": 1e-5}
+# The seed's fixed h for the exponential kernel: the bodies are settled with the cubic spline (grad-h)
+# and their h scaled to the exponential kernel of the same width (kernels/exponential.py: eta 0.3
+# against the spline's 1.2). The grad-h equation itself has no root for the exponential kernel there.
+SEED_H_SCALE = 0.3 / 1.2
+
+
 def impact_setup(p, target_mass, impactor_mass, b_default):
     """Setup of an impact scene from its resolved parameters and the two masses (Earth masses);
     ``b_default``: the impact parameter when neither b nor L_total is given."""
+    from ..hydro.viscosity import Viscosity
     from ..params import integration
     from ..scene import Setup
     from ..units import R_EARTH
     from .planet import load_body, planet_physics, settled_planet
 
+    seed_numerics = p["numerics"] == "seed"
+    if seed_numerics:
+        if p.get("timestep") == "individual":
+            raise ValueError("numerics=seed takes the seed's integrator (auto, global steps): drop timestep=individual")
+        p = {**p, **SEED_NUMERICS}
     total = target_mass + impactor_mass
     n_imp = max(100, int(round(p["n"] * impactor_mass / total)))
     bodies = []
@@ -119,9 +139,11 @@ def impact_setup(p, target_mass, impactor_mass, b_default):
         if ic:
             bodies.append(load_body(ic))
         else:
-            bodies.append(settled_planet(mass, p["core_fraction"], n=n, kernel=p["kernel"],
+            seed = {"seed": p["seed"] + len(bodies)} if p["seed"] else {}  # seed 0: the cached default bodies
+            bodies.append(settled_planet(mass, p["core_fraction"], n=n,
+                                         kernel="cubic_spline" if seed_numerics else p["kernel"],
                                          core_material=p["core_material"], mantle_material=p["mantle_material"],
-                                         temperature=p["temperature"]))
+                                         temperature=p["temperature"], **seed))
     if p["b"] is not None and p["L_total"] is not None:
         raise ValueError("parameters b and L_total: give one of them (b fixes the angle, L_total the angular "
                          "momentum)")
@@ -131,9 +153,12 @@ def impact_setup(p, target_mass, impactor_mass, b_default):
     arrays, geo = impact_particles(*bodies, v_contact=v_contact,
                                    v_contact_over_vesc=None if v_contact else p["v_imp_vesc"],
                                    b=b, L_total=L_total, t_before=p["t_before"])
+    if seed_numerics:
+        arrays["h"] = arrays["h"] * SEED_H_SCALE
     materials = sorted(set(arrays["mat"].tolist()))
+    seed_choices = {"viscosity": Viscosity(balsara=False), "fixed_h": True} if seed_numerics else {}
     physics = planet_physics(materials, kernel=p["kernel"], low_density=p["low_density"],
-                             **integration(p), h_max=p["h_max"] * R_EARTH / PLANETARY.length_m)
+                             **integration(p), h_max=p["h_max"] * R_EARTH / PLANETARY.length_m, **seed_choices)
     notes = {"geometry": geo.summary(),
              "target": {k: v for k, v in bodies[0].meta.items() if k != "profile"},
              "impactor": {k: v for k, v in bodies[1].meta.items() if k != "profile"}}
