@@ -11,8 +11,6 @@ Adding an integrator is one file (an :class:`Integrator` subclass whose ``name``
 and one line in the registry below. The classes load on first use, so the names are known
 without loading Taichi (scene parameters list them).
 """
-import importlib
-
 from ..registry import Registry
 
 REGISTRY = Registry(__name__, "integrator", {
@@ -21,7 +19,7 @@ REGISTRY = Registry(__name__, "integrator", {
     "rkf45": "rkf:RKF45",
     "pc": "predictor_corrector:PredictorCorrector",
     "auto": "auto:Auto",
-})
+}, table_name="INTEGRATORS", base="base:Integrator")
 NAMES = REGISTRY.names
 integrator_class = REGISTRY.get
 
@@ -36,10 +34,4 @@ def make_integrator(name: str, system):
     return integrator_class(name)(system)
 
 
-def __getattr__(attr):
-    """``INTEGRATORS`` (name -> class), ``Integrator`` and the integrator classes, loaded on first use."""
-    if attr == "INTEGRATORS":
-        return REGISTRY.classes()
-    if attr == "Integrator":
-        return importlib.import_module(".base", __name__).Integrator
-    return REGISTRY.attribute(attr)
+__getattr__ = REGISTRY.attribute  # INTEGRATORS (name -> class), Integrator and the classes, on first use

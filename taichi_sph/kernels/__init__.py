@@ -4,15 +4,13 @@ Adding a kernel is one file (a :class:`Kernel` subclass) and one line in the reg
 The classes load on first use, so the names are known without loading Taichi (scene
 parameters list them).
 """
-import importlib
-
 from ..registry import Registry
 
 REGISTRY = Registry(__name__, "kernel", {
     "cubic_spline": "cubic_spline:CubicSpline",
     "wendland_c2": "wendland_c2:WendlandC2",
     "exponential": "exponential:Exponential",
-})
+}, table_name="KERNELS", base="base:Kernel")
 NAMES = REGISTRY.names
 kernel_class = REGISTRY.get
 
@@ -22,10 +20,4 @@ def make_kernel(name: str, dim: int):
     return kernel_class(name)(dim)
 
 
-def __getattr__(attr):
-    """``KERNELS`` (name -> class), ``Kernel`` and the kernel classes, loaded on first use."""
-    if attr == "KERNELS":
-        return REGISTRY.classes()
-    if attr == "Kernel":
-        return importlib.import_module(".base", __name__).Kernel
-    return REGISTRY.attribute(attr)
+__getattr__ = REGISTRY.attribute  # KERNELS (name -> class), Kernel and the kernel classes, on first use

@@ -284,12 +284,10 @@ class HashGrid:
                 lo[k] = ti.max(lo[k], self.cell_lo[lev][k] - ci[k])
                 hi[k] = ti.min(hi[k], self.cell_hi[lev][k] - ci[k])
             n_cells *= ti.cast(ti.max(hi[k] - lo[k] + 1, 0), ti.i64)
-        if n_cells == 0:  # x_i's reach misses the level's occupied box
-            pass
-        elif n_cells > self.count[lev]:  # fewer particles than cells: take them all
+        if n_cells > self.count[lev]:  # fewer particles than cells: take them all
             for s in range(self.bucket_start[lev * self.table_size], self.bucket_start[(lev + 1) * self.table_size]):
                 work(i, self.sorted_index[s], self.separation(xi, self.sorted_pos[s]), acc)
-        else:
+        elif n_cells > 0:  # 0 cells: x_i's reach misses the level's occupied box
             base = lev * self.table_size
             row_len = hi[0] - lo[0] + 1
             for off in ti.grouped(ti.ndrange(*[(lo[k], hi[k] + 1) if k else (0, 1) for k in range(self.dim)])):
