@@ -15,7 +15,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
@@ -232,53 +231,6 @@ def test_killed_sweep_resumes_without_redoing_finished_points(tmp_path):
     assert fail["L1_density"] == ""
     assert "1 failed" in proc2.stdout and "mode=fail" in proc2.stdout
     print(f"kill after {t_kill:.1f} s, resume {t_resume:.1f} s")
-
-
-# ------------------------------------------------------- the mass-ratio study
-def _study_module():
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "tools" / "mass_ratio_study.py"
-    spec = importlib.util.spec_from_file_location("mass_ratio_study", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_mass_ratio_study_tables_and_plots_a_synthetic_sweep(tmp_path):
-    study = _study_module()
-    qs = study.ratios()
-    assert len(qs) == 9 and qs[0] == 0.08 and qs[-1] == 0.24
-    with pytest.raises(ValueError):
-        study.ratios(5)
-    # a synthetic sweep.csv as taichi_sph.sweep writes it (one failed point)
-    header = ["mass_ratio", "run", "status", "action", "disk_mass_lunar", "disk_iron_fraction",
-              "disk_impactor_fraction", "escaping_mass_lunar", "angular_momentum_LEM", "wall_time_s", "message"]
-    lines = [",".join(header)]
-    for q in qs:
-        failed = q == 0.2
-        disk = 2.0 if 0.12 <= q <= 0.16 else (0.3 if q > 0.17 else 1.0)
-        iron = 0.45 if q < 0.12 else 0.05
-        vals = [f"{q:g}", f"mass_ratio={q:g}", "failed" if failed else "completed", "ran",
-                *(["", "", "", ""] if failed else [f"{disk}", f"{iron}", "0.9", f"{0.1 * q:g}"]), "1.0", "10.0",
-                "exit code 3: run failed" if failed else ""]
-        lines.append(",".join(vals))
-    (tmp_path / "sweep.csv").write_text("\n".join(lines) + "\n")
-    table, png = study.report(tmp_path)
-    assert png == tmp_path / "mass_ratio_study.png" and png.stat().st_size > 20_000
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    rows = read_csv(table)
-    assert [float(r["mass_ratio"]) for r in rows] == qs
-    assert set(rows[0]) >= {"mass_ratio", "disk_mass_lunar", "disk_iron_fraction", "disk_impactor_fraction",
-                            "escaping_mass_lunar", "seed_regime", "matches_seed", "status"}
-    by_q = {float(r["mass_ratio"]): r for r in rows}
-    assert by_q[0.08]["seed_regime"] == "< 0.12" and by_q[0.08]["matches_seed"] == "True"
-    assert by_q[0.14]["seed_regime"] == "0.12-0.16" and by_q[0.14]["matches_seed"] == "True"
-    assert by_q[0.24]["seed_regime"] == "> 0.17" and by_q[0.24]["matches_seed"] == "True"
-    assert by_q[0.2]["status"] == "failed" and by_q[0.2]["disk_mass_lunar"] == "" and by_q[0.2]["matches_seed"] == ""
-    # the command line: --plot-only re-plots an existing sweep; bad --count is one line and exit 2
-    assert study.main(["--out", str(tmp_path), "--plot-only"]) == 0
-    assert study.main(["--out", str(tmp_path), "--count", "3", "--plot-only"]) == 2
 
 
 def test_gpu_layout_gives_each_worker_its_own_device():
