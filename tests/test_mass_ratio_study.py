@@ -190,6 +190,11 @@ def test_report_and_command_line(tmp_path):
     pts = read_csv(points_csv)
     assert len(pts) == 6 and {"disk_mass_lunar_mean", "disk_mass_lunar_min", "disk_mass_lunar_max",
                               "disk_mass_lunar_std", "disk_mass_lunar_periapsis_mean"} <= set(pts[0])
+    md = (tmp_path / "mass_ratio_points.md").read_text().splitlines()
+    assert len(md) == 2 + 6
+    line = [x for x in md if x.startswith("| L_total=1.0 | modern | 3008 | 24 | 0.14 | 3 |")]
+    assert len(line) == 1 and "| 1.00 [1.00, 1.00] | 1.70 [1.40, 2.00] | 0.85 [0.70, 1.00] |" in line[0]
+    assert line[0].endswith("| 0.12-0.16 | yes / no (2, 0 of 3) |")
     # --plot-only over everything, then over a selection (the tables shrink to it)
     assert study.main(["--out", str(tmp_path), "--plot-only", "--quiet"]) == 0
     assert len(read_csv(runs_csv)) == 13

@@ -49,8 +49,9 @@ def test_reuse_links_only_runs_with_the_same_parameters(tmp_path):
     assert links == ["n=3008/runs/seed=0", "n=3008/runs/seed=1", "n=3008/runs/seed=2"]
     assert all(target.name == "mass_ratio=0.14" for _, target in made)  # not the 0.2 run
     assert ladder.reuse_runs([3008], [0, 1, 2], {}, out, [source]) == []  # linked once
-    # a ladder of another impact (t_end changed) finds nothing to reuse
-    assert ladder.reuse_runs([3008], [0], {"t_end": "12h"}, tmp_path / "other", [source]) == []
+    # a ladder of another impact (hotter planets) finds nothing to reuse; one of another length does
+    assert ladder.reuse_runs([3008], [0], {"temperature": "3000"}, tmp_path / "other", [source]) == []
+    assert len(ladder.reuse_runs([3008], [0, 1], {"t_end": "12h"}, tmp_path / "short", [source])) == 2
     with pytest.raises(ValueError):
         ladder.ladder_sweeps([3008], [0], {"seed": "1"})
 
@@ -74,6 +75,10 @@ def test_tables_verdict_and_figure(tmp_path):
     assert n is None and why.startswith("not yet")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 30_000
     assert len(read_csv(runs_csv)) == 5 and read_csv(points_csv)[1]["disk_mass_lunar_within"] == "yes"
+    md = (out / "resolution_ladder.md").read_text()
+    assert md.startswith("At t = 12 h.") and "| 3008 | 3 | 1.5 [1.2, 1.8] |" in md
+    assert "| 10000 | 2 | 1.7 [1.65, 1.75]; change +0.2, within: yes |" in md
+    assert "- bound angular momentum: not yet: still moving between N = 3008 and N = 10000" in md
     # at 24 h only the N = 3008 runs count; at 6 h only the N = 10000 ones
     _, _, _, rows24, points24, _ = ladder.report(out, at=24.0)
     assert [p["n"] for p in points24 if p["realisations"]] == [3008]

@@ -38,17 +38,19 @@ Outputs, from all sweeps found under DIR:
   falls in the seed's regime, by either disk criterion);
 * ``DIR/mass_ratio_points.csv``: one row per (series, numerics, N, t_end, mass ratio): the number of
   realisations and, per measure, their mean, minimum, maximum and sample standard deviation;
+* ``DIR/mass_ratio_points.md``: the main measures of the points as a Markdown table;
 * ``DIR/mass_ratio_study.png``: mean per point with the min-max range of the realisations as the
   error bar (with 3 realisations a standard deviation says little more than the range; the CSV
   has both), the individual realisations as faint dots, the seed's regimes shaded, both disk
   criteria, every series and numerics.
 
 Outcome measures (``summary.json``'s ``impact`` block, :mod:`taichi_sph.analysis.impact`): the disk
-by the equivalent-circular-orbit rule (Canup 2004, Icarus 168, 433, section 2: a bound particle is in
-the disk when a_eq = h^2 / (G M_p) > R_p, h its specific angular momentum about the planet) and by the
-periapsis rule (``*_periapsis``: the Kepler orbit's periapsis a (1 - e) lies outside R_p, the seed's
-"never collides with the Earth again"); the largest self-bound clump on a bound orbit, the escaping
-mass (positive orbital energy about the planet) and the bound angular momentum.
+by the equivalent-circular-orbit rule (Canup 2004, Icarus 168, 433: a bound particle is in the disk
+when a_eq = h^2 / (G M_p) > R_p, h its specific angular momentum about the planet of mass M_p and
+radius R_p; step 3 of :mod:`taichi_sph.analysis.impact`) and by the periapsis rule (``*_periapsis``:
+the two-body orbit's periapsis q = a (1 - e) = a_eq / (1 + e) lies outside R_p, the seed's "never
+collides with the Earth again"); the largest self-bound clump on a bound orbit, the escaping mass
+(orbital energy v^2/2 - G M_p / r >= 0 about the planet) and the bound (planet + disk) angular momentum.
 
 "Falls in the seed's regime" (``matches_seed``; ``matches_seed_periapsis`` with the periapsis
 disk) is read as: below 0.12 a disk iron fraction above the bodies' bulk iron fraction
@@ -479,9 +481,12 @@ def plot_study(rows: list[dict], points: list[dict], png, title: str = "", bulk_
                 if indiv:
                     ix, iy = zip(*indiv)
                     ax.plot(ix, iy, ".", color=colour, alpha=0.35, ms=5)
-        failed = [r["mass_ratio"] for r in rows if r["status"] != "completed"]
+        failed = [r["mass_ratio"] for r in rows if r["status"] == "failed"]
         if failed:
-            ax.plot(failed, [0.0] * len(failed), "x", color="tab:red", ms=9, label="failed / missing run")
+            ax.plot(failed, [0.0] * len(failed), "x", color="tab:red", ms=9, label="failed run")
+        missing = [r["mass_ratio"] for r in rows if r["status"] not in ("completed", "failed")]
+        if missing:
+            ax.plot(missing, [0.0] * len(missing), "+", color="0.5", ms=7, label="planned, not run (or not at t)")
         if key.startswith("disk_mass"):
             ax.axhline(1.5, color="tab:green", ls="--", lw=1)
             ax.axhline(0.5, color="tab:blue", ls="--", lw=1)
@@ -512,6 +517,42 @@ def plot_study(rows: list[dict], points: list[dict], png, title: str = "", bulk_
     return png
 
 
+#: The columns of the Markdown table: (measure, heading).
+MARKDOWN_MEASURES = (
+    ("L_initial_LEM", "L_total (L_EM)"), ("disk_mass_lunar", "disk, a_eq rule (M_moon)"),
+    ("disk_mass_lunar_periapsis", "disk, periapsis rule (M_moon)"), ("disk_iron_fraction", "disk iron fraction"),
+    ("largest_clump_mass_lunar", "largest orbiting clump (M_moon)"), ("escaping_mass_lunar", "escaping (M_moon)"),
+    ("angular_momentum_LEM", "bound L (L_EM)"),
+)
+
+
+def _cell(p: dict, key: str) -> str:
+    mean = p.get(f"{key}_mean")
+    if mean is None:
+        return "-"
+    if p.get(f"{key}_n", 0) < 2:
+        return f"{mean:.2f}"
+    return f"{mean:.2f} [{p[f'{key}_min']:.2f}, {p[f'{key}_max']:.2f}]"
+
+
+def markdown_table(points: list[dict]) -> str:
+    """The points as a Markdown table: mean [min, max] over the realisations (one value where one)."""
+    def yes(v):
+        return "-" if v is None else ("yes" if v else "no")
+
+    head = ["series", "numerics", "N", "t (h)", "mass ratio", "realisations",
+            *[h for _, h in MARKDOWN_MEASURES], "seed's regime", "in it (a_eq / periapsis; runs in it)"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for p in points:
+        t = "-" if p["t_end_h"] is None else f"{p['t_end_h']:g}"
+        cells = [p["series"], p["numerics"], str(p["n_particles"]), t, f"{p['mass_ratio']:g}", str(p["realisations"]),
+                 *[_cell(p, k) for k, _ in MARKDOWN_MEASURES], p["seed_regime"],
+                 f"{yes(p['matches_seed'])} / {yes(p['matches_seed_periapsis'])} "
+                 f"({p['realisations_matching']}, {p['realisations_matching_periapsis']} of {p['realisations']})"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def report(out, title: str = "", bulk_iron: float = 0.3, selection: dict | None = None, at: float | None = None,
            name: str = "mass_ratio"):
     """DIR/<name>_study.csv, DIR/<name>_points.csv and DIR/<name>_study.png from the sweeps under DIR
@@ -522,6 +563,7 @@ def report(out, title: str = "", bulk_iron: float = 0.3, selection: dict | None 
     runs_csv = write_csv(rows, out / f"{name}_study.csv", RUN_COLUMNS)
     points_csv = write_csv(points, out / f"{name}_points.csv", point_columns())
     png = plot_study(rows, points, out / f"{name}_study.png", title, bulk_iron)
+    (out / f"{name}_points.md").write_text(markdown_table(points))
     return runs_csv, points_csv, png, rows, points
 
 

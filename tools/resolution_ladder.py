@@ -10,17 +10,19 @@ planets) in ``DIR/n=<N>/`` (resumable: re-run the same command). The impact is t
 with ``b=0.7`` written out, so that a run of the mass-ratio study (``tools/mass_ratio_study.py``,
 series ``b=0.7``, modern numerics, ratio 0.14) has exactly the same parameters: ``--reuse DIR``
 links every completed run under DIR whose ``summary.json`` parameters equal a ladder point's into
-``DIR/n=<N>/runs/`` instead of running it again.
+``DIR/n=<N>/runs/`` instead of running it again (the simulated time ``t_end`` may differ: the
+comparison is made at one time that every run reached).
 
 The comparison is made at one simulated time, ``--at`` hours (default: the latest time every run
 reached), read from each run's ``impact_history`` (the outcome measures at every snapshot), so a
 costly large-N run may stop earlier than the small ones and still be compared with them at its end.
-Measures: the disk mass by the equivalent-circular-orbit rule (Canup 2004, Icarus 168, 433,
-section 2) and by the periapsis rule, the disk's iron mass fraction and the bound (planet + disk)
-angular momentum in L_EM (``taichi_sph.analysis.impact``).
+Measures: the disk mass by the equivalent-circular-orbit rule (Canup 2004, Icarus 168, 433:
+a_eq = h^2 / (G M_p) > R_p) and by the periapsis rule (q = a_eq / (1 + e) > R_p), the disk's iron
+mass fraction and the bound (planet + disk) angular momentum in L_EM (:mod:`taichi_sph.analysis.impact`).
 
 Outputs: ``DIR/resolution_ladder.csv`` (one row per run), ``DIR/resolution_ladder_points.csv`` (per
 N: realisations, mean, min, max, sample std of each measure, and the change from the N below it),
+``DIR/resolution_ladder.md`` (the table and the verdicts in Markdown),
 ``DIR/resolution_ladder.png`` (each measure against N: mean with the min-max range of the
 realisations as the error bar, each realisation a dot).
 
@@ -78,8 +80,12 @@ def ladder_sweeps(ns, seeds, sets=None, out="sweeps/ladder"):
     return [(level_dir(out, n), {"seed": [str(s) for s in seeds]}, {**sets, "n": str(n)}) for n in ns]
 
 
+#: Parameters a reused run may differ in: how long it ran (the comparison is at one time, ``--at``).
+REUSE_IGNORES = ("t_end",)
+
+
 def _norm(params: dict) -> str:
-    return json.dumps(params, sort_keys=True, default=str)
+    return json.dumps({k: v for k, v in params.items() if k not in REUSE_IGNORES}, sort_keys=True, default=str)
 
 
 def reuse_runs(ns, seeds, sets, out, sources) -> list[tuple[Path, Path]]:
@@ -283,6 +289,29 @@ def plot_ladder(rows, points, png, title: str = "") -> Path:
     return png
 
 
+def markdown(points, t) -> str:
+    """The ladder as a Markdown table (mean [min, max] over the realisations, the change from the N
+    below and whether it is within the error bar) and one verdict line per measure."""
+    head = ["N", "realisations", *[LABELS[k].split(" [")[0] for k in METRICS]]
+    lines = [f"At t = {t:g} h." if t is not None else "", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for p in points:
+        cells = [str(p["n"]), str(p["realisations"])]
+        for key in METRICS:
+            mean = p.get(f"{key}_mean")
+            if mean is None:
+                cells.append("-")
+                continue
+            text = f"{mean:.3g}" + (f" [{p[key + '_min']:.3g}, {p[key + '_max']:.3g}]" if p[f"{key}_n"] > 1 else "")
+            if p.get(f"{key}_change") is not None:
+                text += f"; change {p[key + '_change']:+.3g}, within: {p[key + '_within']}"
+            cells.append(text)
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    for key in METRICS:
+        lines.append(f"- {LABELS[key].split(' [')[0]}: {stops_moving(points, key)[1]}")
+    return "\n".join(lines) + "\n"
+
+
 def report(out, at: float | None = None, title: str = ""):
     """The ladder's tables and figure from the sweeps under ``out``; returns (runs csv, points csv,
     png, rows, points, the comparison time)."""
@@ -294,6 +323,7 @@ def report(out, at: float | None = None, title: str = ""):
     runs_csv = _study().write_csv(rows, out / "resolution_ladder.csv", RUN_COLUMNS)
     points_csv = _study().write_csv(points, out / "resolution_ladder_points.csv", point_columns())
     png = plot_ladder(rows, points, out / "resolution_ladder.png", title)
+    (out / "resolution_ladder.md").write_text(markdown(points, t))
     return runs_csv, points_csv, png, rows, points, t
 
 
