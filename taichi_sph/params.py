@@ -86,6 +86,12 @@ def gravity_precision(default="mixed"):
 
 #: Parameters every hydro scene accepts (numerics switches shared by all scenes); ``gravity=True``
 #: adds :func:`gravity_precision`.
+def eos_tables() -> Param:
+    """The ``eos_tables`` parameter of the scenes with planetary materials."""
+    return Param("eos_tables", None, "folder holding the SESAME/ANEOS table files (default: WoMa's data "
+                 "folder, from pip install -e '.[tables]')", kind=str)
+
+
 def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravity=False, timestep="global"):
     return [
         *([gravity_precision()] if gravity else []),

@@ -10,3 +10,19 @@ from taichi_sph import backend
 @pytest.fixture(scope="session", autouse=True)
 def taichi_runtime():
     return backend.init()
+
+
+@pytest.fixture(scope="session")
+def load_tool():
+    """Import a script of tools/ as a module: ``load_tool("plot_eos")``."""
+    import importlib.util
+    from pathlib import Path
+
+    def load(name):
+        path = Path(__file__).resolve().parents[1] / "tools" / f"{name}.py"
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load

@@ -291,8 +291,10 @@ def test_plot_and_render_name_a_corrupt_snapshot(tmp_path):
 
 
 def test_ic_material_ids_follow_swift(tmp_path):
-    """A SWIFT/WoMa IC's Til_ice (104) runs as ice; an ANEOS forsterite (400) IC is refused by name."""
+    """A SWIFT/WoMa IC's Til_ice (104) runs as ice, ANEOS forsterite (400) as its table; an HM80
+    ice (201) IC, a family not implemented, is refused by name."""
     from taichi_sph.eos.materials import material
+    from taichi_sph.eos.tabulated import woma_data_dir
     from taichi_sph.scene import load_scene
 
     scene = load_scene("ic_file")
@@ -300,8 +302,12 @@ def test_ic_material_ids_follow_swift(tmp_path):
     setup = scene.setup(scene.resolve({"ic": str(ice)}))
     assert [material(i).name for i in setup.physics.eos.material_ids] == ["ice"]
     aneos = _ic(tmp_path / "aneos.hdf5", MaterialIDs=np.full(40, 400))
-    proc, _ = taichi_sph("run", "ic_file", "--set", f"ic={aneos}", "--out", str(tmp_path / "o"), "--quiet")
-    _bad(proc, "ANEOS forsterite (400)")
+    if woma_data_dir() is not None:
+        setup = scene.setup(scene.resolve({"ic": str(aneos)}))
+        assert setup.physics.eos.name == "tabulated" and setup.physics.eos.material_ids == (400,)
+    hm80 = _ic(tmp_path / "hm80.hdf5", MaterialIDs=np.full(40, 201))
+    proc, _ = taichi_sph("run", "ic_file", "--set", f"ic={hm80}", "--out", str(tmp_path / "o"), "--quiet")
+    _bad(proc, "HM80 ice (201)")
 
 
 def test_ctrl_c_while_taichi_loads_is_quiet():

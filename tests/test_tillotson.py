@@ -4,8 +4,6 @@ thermodynamic sound speed, low-density options, cold curve / temperature, host A
 The host ``evaluate`` runs the simulation's ti.func through one Taichi kernel, with the
 SI <-> PLANETARY unit conversion, so these tests also cover ``bind``.
 """
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +11,7 @@ import pytest
 from taichi_sph import backend
 from taichi_sph.eos import (IdealGas, Tillotson, cold_energy, energy_from_temperature,
                             evaluate, material, names, temperature)
-from taichi_sph.eos.materials import BY_ID
+from taichi_sph.eos.materials import BY_ID, material_ids
 from taichi_sph.units import UnitSystem
 
 f64_only = pytest.mark.skipif(backend.current().precision != "f64",
@@ -21,7 +19,7 @@ f64_only = pytest.mark.skipif(backend.current().precision != "f64",
 
 #: Relative tolerance of exact-in-principle identities: f64 round-off, or f32's ~1e-7.
 TIGHT = 1e-9 if backend.current().precision == "f64" else 5e-6
-MATS = names()
+MATS = names("Tillotson")
 # Materials for the derivative checks: both A = B and A != B, alpha = beta and alpha != beta.
 DERIV_MATS = ("granite", "iron", "basalt", "dunite", "ice", "water", "iron_benz")
 
@@ -89,26 +87,32 @@ def test_material_table_and_lookup():
     assert material(102).name == "water" and material(103).name == "basalt"
     assert material("Til_granite").mat_id == 101 and material("OLIVINE").name == "dunite"
     assert material("granite_benz").rho0 == 2700.0 and material("iron_benz").E_iv == 1.42e6
-    assert len(set(m.mat_id for m in BY_ID.values())) == len(MATS) == 8
-    # SWIFT's Tillotson ids exactly (104 is Til_ice); the sets SWIFT lacks in the private 9xx range
+    assert len(set(m.mat_id for m in BY_ID.values())) == len(BY_ID) and len(MATS) == 8
+    # SWIFT's Tillotson ids exactly (104 is Til_ice); the sets SWIFT lacks in the private 9xx range;
+    # the SESAME and ANEOS tables under SWIFT's ids and names
     assert material(104).name == "ice" and material("Til_ice").mat_id == 104
-    assert {m.mat_id for m in BY_ID.values()} == {100, 101, 102, 103, 104, 900, 901, 902}
-    for bad in ("granit", 99, 1000, None, 3.5, True, 400):
+    assert set(material_ids("Tillotson")) == {100, 101, 102, 103, 104, 900, 901, 902}
+    assert set(BY_ID) == {100, 101, 102, 103, 104, 900, 901, 902, 300, 301, 302, 400, 401, 402}
+    assert material("forsterite").mat_id == 400 and material("ANEOS_fe85si15").mat_id == 402
+    assert material(300).name == "SESAME_iron" and material("iron").mat_id == 100
+    for bad in ("granit", 99, 1000, None, 3.5, True, 403, 200):
         with pytest.raises(ValueError, match="allowed materials are .*granite \\(101\\)"):
             material(bad)
 
 
 def test_registry_names_swift_ids_of_other_families():
-    """An ANEOS or SESAME id is named (not run or drawn as another material); colours and iron by family."""
+    """An id of a family not implemented (HM80, AQUA) is named (not run or drawn as another material);
+    colours and iron by family; the SESAME and ANEOS tables run."""
     from taichi_sph.eos.materials import check_implemented, colour_family, describe_id, iron_ids
 
     assert describe_id(400) == "ANEOS forsterite (400)" and describe_id(301) == "SESAME basalt (301)"
     assert describe_id(101) == "Tillotson granite (101)" and describe_id(7) == "unknown id 7"
     assert colour_family(400) == "rock" and colour_family(104) == "water" and colour_family(7) is None
     assert set(iron_ids()) >= {100, 300, 401, 402, 901} and 101 not in iron_ids()
-    with pytest.raises(ValueError, match="ANEOS forsterite \\(400\\)"):
-        check_implemented([101, 400], "ic.hdf5")
-    check_implemented([100, 101, 104], "ic.hdf5")
+    assert describe_id(201) == "HM80 ice (201)"
+    with pytest.raises(ValueError, match="HM80 ice \\(201\\)"):
+        check_implemented([101, 201], "ic.hdf5")
+    check_implemented([100, 101, 104, 300, 400, 402], "ic.hdf5")
 
 
 def test_constructor_validation():
@@ -324,10 +328,6 @@ def test_negative_u_is_zero():
     np.testing.assert_array_equal(c0, c1)
 
 
-def test_plot_tool(tmp_path):
-    path = Path(__file__).resolve().parents[1] / "tools" / "plot_eos.py"
-    spec = importlib.util.spec_from_file_location("plot_eos", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    out = mod.plot_eos("iron", tmp_path / "iron.png", n=60)
+def test_plot_tool(tmp_path, load_tool):
+    out = load_tool("plot_eos").plot_eos("iron", tmp_path / "iron.png", n=60)
     assert out.exists() and out.stat().st_size > 10_000

@@ -1,10 +1,15 @@
 #!/usr/bin/env python
-"""Plot the Tillotson pressure P(rho, u) of one material, with its three regimes marked.
+"""Plot the pressure P(rho, u) of one material: Tillotson with its three regimes marked, or a table.
 
 Usage::
 
     python tools/plot_eos.py granite granite_eos.png [--low-density tension|floor|cut]
                              [--eta-max 3] [--eta-min 0.05]
+    python tools/plot_eos.py ANEOS_forsterite forsterite_eos.png [--eos-tables DIR]
+
+A table (SESAME/ANEOS): left, P over (rho, u) on a log colour scale with the
+liquid-vapour dome (where the table has one) drawn; right, isotherms P(rho) through
+the dome.
 
 Left: P over (rho/rho0, u), signed logarithmic colour scale (Pa), the compressed/cold
 region (rho >= rho0, or u < E_iv), the hybrid band (rho < rho0, E_iv <= u <= E_cv,
@@ -21,6 +26,16 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def _save(fig, path) -> Path:
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def plot_eos(material_name, path, low_density: str = "tension", eta_min: float = 0.05,
@@ -81,11 +96,47 @@ def plot_eos(material_name, path, low_density: str = "tension", eta_min: float =
     ax2.set_ylabel("P (Pa)")
     ax2.set_title("isoenergetic P(rho)", fontsize=10)
     ax2.legend(fontsize=8)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
+
+
+def plot_table(material_name, path, tables: str | None = None, n: int = 240) -> Path:
+    """Write the figure of a tabulated material to ``path`` (PNG) and return the path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    from taichi_sph import backend
+    from taichi_sph.eos import energy_from_temperature, evaluate, host_table, material
+
+    backend.init()
+    m = material(material_name)
+    t = host_table(m, tables).tables[0]
+    rho = np.geomspace(max(t.rho[0], 1e-3), t.rho[-1], n)
+    u = np.geomspace(max(t.u.min(), 1e3), t.u.max(), n)
+    R, U = np.meshgrid(rho, u)
+    P, _ = evaluate(m, R, U, tables=tables)
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 5.2), constrained_layout=True)
+    pm = ax.pcolormesh(R, U, np.maximum(P, 1.0), shading="auto", cmap="viridis", norm=LogNorm(vmin=1.0))
+    fig.colorbar(pm, ax=ax, label="P (Pa)")
+    dome = t.dome
+    if dome is not None:
+        for key, style in (("rho_l", "r-"), ("rho_v", "r-")):
+            ax.plot(dome[key], energy_from_temperature(m, dome[key], dome["T"], tables=tables), style, lw=1.2)
+        ax.plot([], [], "r-", label=f"liquid-vapour dome (T_crit {dome['T_crit']:.0f} K)")
+    ax.set(xscale="log", yscale="log", xlabel="rho (kg/m^3)", ylabel="u (J/kg)",
+           xlim=(rho[0], rho[-1]), ylim=(u[0], u[-1]))
+    ax.set_title(f"{m.family} table {m.name} (id {m.mat_id}): {Path(t.path).name}", fontsize=10)
+    ax.legend(loc="lower right", fontsize=8)
+    for T in (300.0, 2000.0, 5000.0, 2e4):
+        rr = np.geomspace(max(t.rho[0], 1e-3), t.rho[-1], 400)
+        Pr, _ = evaluate(m, rr, energy_from_temperature(m, rr, np.full_like(rr, T), tables=tables), tables=tables)
+        ax2.plot(rr, np.maximum(Pr, 1e-3), label=f"T = {T:g} K")
+    ax2.set(xscale="log", yscale="log", xlabel="rho (kg/m^3)", ylabel="P (Pa)")
+    ax2.set_title("isotherms P(rho) (flat across the dome)", fontsize=10)
+    ax2.legend(fontsize=8)
+    return _save(fig, path)
 
 
 def main(argv=None) -> int:
@@ -97,8 +148,14 @@ def main(argv=None) -> int:
     ap.add_argument("--low-density", default="tension", choices=("tension", "floor", "cut"))
     ap.add_argument("--eta-min", type=float, default=0.05)
     ap.add_argument("--eta-max", type=float, default=3.0)
+    ap.add_argument("--eos-tables", default=None, help="folder of the SESAME/ANEOS tables (default: WoMa's)")
     args = ap.parse_args(argv)
-    out = plot_eos(args.material, args.output, args.low_density, args.eta_min, args.eta_max)
+    from taichi_sph.eos import TableMaterial, material
+
+    if isinstance(material(args.material), TableMaterial):
+        out = plot_table(args.material, args.output, args.eos_tables)
+    else:
+        out = plot_eos(args.material, args.output, args.low_density, args.eta_min, args.eta_max)
     print(out)
     return 0
 

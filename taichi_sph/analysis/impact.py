@@ -476,3 +476,32 @@ def impact_metrics(result: ImpactResult, units: UnitSystem) -> dict:
         "n_disk": result.n_disk,
         "n_escaping": result.n_escaping,
     }
+
+
+def disk_vapour_fraction(labels, mass, material, rho, u, tables: str | None = None) -> dict:
+    """Vapour mass fraction of the disk (label 1), SI ``rho`` (kg/m^3) and ``u`` (J/kg).
+
+    Each disk particle of a tabulated material whose table carries a liquid-vapour dome
+    contributes its vapour fraction by the entropy lever rule (Nakajima & Stevenson 2014;
+    :mod:`taichi_sph.eos.tabulated`); others (Tillotson, tables without a dome) have no
+    phase and are left out.  Returns ``disk_vapour_fraction`` (mass-weighted over the
+    particles that have one; NaN if none) and ``disk_vapour_coverage`` (their share of the
+    disk's mass).
+    """
+    from taichi_sph.eos import TableMaterial, host_table, material as lookup, vapour_fraction
+    from taichi_sph.eos.materials import BY_ID
+
+    labels, mass, material = np.asarray(labels), np.asarray(mass, float), np.asarray(material)
+    disk = labels == 1
+    disk_mass = float(mass[disk].sum())
+    vapour = covered = 0.0
+    for mat_id in np.unique(material[disk]):
+        m = BY_ID.get(int(mat_id))
+        if not isinstance(m, TableMaterial) or host_table(lookup(m.mat_id), tables).tables[0].dome is None:
+            continue
+        sel = disk & (material == mat_id)
+        x = vapour_fraction(m.mat_id, np.asarray(rho)[sel], np.asarray(u)[sel], tables=tables)
+        vapour += float(np.sum(mass[sel] * x))
+        covered += float(mass[sel].sum())
+    return {"disk_vapour_fraction": vapour / covered if covered > 0 else math.nan,
+            "disk_vapour_coverage": covered / disk_mass if disk_mass > 0 else math.nan}

@@ -1,4 +1,4 @@
-"""The material registry: SWIFT's material ids, and the Tillotson parameters (SI) of those implemented.
+"""The material registry: SWIFT's material ids, the Tillotson parameters (SI) and the EOS tables.
 
 Every Tillotson row of docs/physics.md section 6 is here, in SI units:
 ``rho0`` kg/m^3, ``A`` and ``B`` Pa, ``a``, ``b``, ``alpha``, ``beta`` dimensionless,
@@ -24,7 +24,17 @@ id     name              parameter source
 900    dunite            Marinova et al. (2011) olivine/dunite (not in SWIFT)
 901    iron_benz         Benz, Slattery & Cameron (1987) iron (not in SWIFT)
 902    granite_benz      Benz, Slattery & Cameron (1986) granite (not in SWIFT)
+300    SESAME_iron       SESAME 2140 (Lyon & Johnson 1992), WoMa's SESAME_iron_2140.txt
+301    SESAME_basalt     SESAME 7530, WoMa's SESAME_basalt_7530.txt
+302    SESAME_water      SESAME 7154, WoMa's SESAME_water_7154.txt
+400    ANEOS_forsterite  Stewart et al. (2019), WoMa's ANEOS_forsterite_S19.txt
+401    ANEOS_iron        Stewart (2020), WoMa's ANEOS_iron_S20.txt
+402    ANEOS_Fe85Si15    Stewart (2020), WoMa's ANEOS_Fe85Si15_S20.txt
 =====  ================  ==================================================
+
+The tabulated materials (:class:`TableMaterial`) are evaluated by
+:mod:`taichi_sph.eos.tabulated` from the table files of the same names; their names
+are SWIFT's (case-insensitive; ``forsterite`` and ``Fe85Si15`` are accepted too).
 
 :data:`SWIFT_MATERIALS` names every id SWIFT defines, also of the families
 this code does not implement (HM80, SESAME, ANEOS), so that an IC using one
@@ -86,6 +96,21 @@ class TillotsonMaterial:
         }
 
 
+@dataclass(frozen=True)
+class TableMaterial:
+    """A material whose EOS is a table in SWIFT/WoMa's planetary format (:mod:`.tabulated`)."""
+
+    name: str
+    mat_id: int
+    family: str  # "ANEOS" or "SESAME"
+    file: str  # the table's file name, as WoMa ships it in woma/data/
+    source: str
+    aliases: tuple[str, ...] = field(default=())
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in ("name", "mat_id", "family", "file", "source")}
+
+
 _TABLE = (
     TillotsonMaterial("iron", 100, 7800.0, 1.28e11, 1.05e11, 0.5, 1.5, 5.0, 5.0,
                       9.5e6, 2.4e6, 8.67e6, 449.0,
@@ -119,11 +144,27 @@ _TABLE = (
                       "Benz, Slattery & Cameron (1986) Icarus 66, 515", ()),
 )
 
-MATERIALS: dict[str, TillotsonMaterial] = {m.name: m for m in _TABLE}
-BY_ID: dict[int, TillotsonMaterial] = {m.mat_id: m for m in _TABLE}
-_ALIASES: dict[str, TillotsonMaterial] = {
-    **{m.name: m for m in _TABLE},
-    **{alias: m for m in _TABLE for alias in m.aliases},
+_TABULATED = (
+    TableMaterial("SESAME_iron", 300, "SESAME", "SESAME_iron_2140.txt",
+                  "SESAME 2140 iron (Lyon & Johnson 1992, LANL LA-UR-92-3407), SWIFT/WoMa format"),
+    TableMaterial("SESAME_basalt", 301, "SESAME", "SESAME_basalt_7530.txt",
+                  "SESAME 7530 basalt (Lyon & Johnson 1992), SWIFT/WoMa format"),
+    TableMaterial("SESAME_water", 302, "SESAME", "SESAME_water_7154.txt",
+                  "SESAME 7154 water (Lyon & Johnson 1992), SWIFT/WoMa format"),
+    TableMaterial("ANEOS_forsterite", 400, "ANEOS", "ANEOS_forsterite_S19.txt",
+                  "ANEOS forsterite, Stewart et al. (2019, 2020), SWIFT/WoMa format", ("forsterite",)),
+    TableMaterial("ANEOS_iron", 401, "ANEOS", "ANEOS_iron_S20.txt",
+                  "ANEOS iron, Stewart (2020), SWIFT/WoMa format", ()),
+    TableMaterial("ANEOS_Fe85Si15", 402, "ANEOS", "ANEOS_Fe85Si15_S20.txt",
+                  "ANEOS Fe85Si15, Stewart (2020), SWIFT/WoMa format", ("fe85si15",)),
+)
+
+#: Implemented materials by canonical name and by id (Tillotson sets, then tables).
+MATERIALS: dict[str, TillotsonMaterial | TableMaterial] = {m.name: m for m in (*_TABLE, *_TABULATED)}
+BY_ID: dict[int, TillotsonMaterial | TableMaterial] = {m.mat_id: m for m in (*_TABLE, *_TABULATED)}
+_ALIASES: dict[str, TillotsonMaterial | TableMaterial] = {
+    **{m.name.lower(): m for m in MATERIALS.values()},
+    **{alias: m for m in MATERIALS.values() for alias in m.aliases},
 }
 
 
@@ -144,10 +185,15 @@ SWIFT_MATERIALS: dict[int, tuple[str, str, str]] = {
 _OWN_FAMILY = {900: "rock", 901: "iron", 902: "rock"}
 
 
+def family(m) -> str:
+    """EOS family of a material object: 'Tillotson', 'ANEOS' or 'SESAME'."""
+    return m.family if isinstance(m, TableMaterial) else "Tillotson"
+
+
 def describe_id(mat_id: int) -> str:
     """A material id in words: 'ANEOS forsterite (400)', 'Tillotson granite (101)', 'unknown id 7'."""
     mat_id = int(mat_id)
-    if mat_id in BY_ID:
+    if mat_id in BY_ID and not isinstance(BY_ID[mat_id], TableMaterial):
         return f"Tillotson {BY_ID[mat_id].name} ({mat_id})"
     if mat_id in SWIFT_MATERIALS:
         name, family, _ = SWIFT_MATERIALS[mat_id]
@@ -176,27 +222,27 @@ def check_implemented(ids, where: str) -> None:
                          f"for them here (implemented: {_allowed()})")
 
 
-def names() -> tuple[str, ...]:
-    """Canonical material names, table order."""
-    return tuple(MATERIALS)
+def names(family_name: str | None = None) -> tuple[str, ...]:
+    """Canonical names of the implemented materials (of one EOS family if given), registry order."""
+    return tuple(m.name for m in MATERIALS.values() if family_name in (None, family(m)))
 
 
-def material_ids() -> tuple[int, ...]:
-    """All material ids, table order."""
-    return tuple(BY_ID)
+def material_ids(family_name: str | None = None) -> tuple[int, ...]:
+    """Ids of the implemented materials (of one EOS family if given), registry order."""
+    return tuple(m.mat_id for m in MATERIALS.values() if family_name in (None, family(m)))
 
 
 def _allowed() -> str:
-    return ", ".join(f"{m.name} ({m.mat_id})" for m in _TABLE)
+    return ", ".join(f"{m.name} ({m.mat_id})" for m in MATERIALS.values())
 
 
-def material(name_or_id) -> TillotsonMaterial:
+def material(name_or_id) -> TillotsonMaterial | TableMaterial:
     """Look a material up by name (case-insensitive, aliases such as ``Til_iron`` accepted),
-    by integer id, or pass a :class:`TillotsonMaterial` through.
+    by integer id, or pass a material object through.
 
     Raises ValueError listing the allowed names and ids for anything unknown.
     """
-    if isinstance(name_or_id, TillotsonMaterial):
+    if isinstance(name_or_id, (TillotsonMaterial, TableMaterial)):
         return name_or_id
     if isinstance(name_or_id, bool):
         raise ValueError(f"material={name_or_id!r}: allowed materials are {_allowed()}")
@@ -214,3 +260,24 @@ def material(name_or_id) -> TillotsonMaterial:
     if as_int != name_or_id or as_int not in BY_ID:
         raise ValueError(f"material={name_or_id!r}: allowed materials are {_allowed()}")
     return BY_ID[as_int]
+
+
+def select(materials, kind) -> tuple:
+    """The distinct materials (a name, id or object, or a list of them) as objects of class ``kind``
+    (:class:`TillotsonMaterial` or :class:`TableMaterial`), in the order given; ValueError naming
+    any of the other family."""
+    if isinstance(materials, (str, int, TillotsonMaterial, TableMaterial)):
+        materials = [materials]
+    chosen = []
+    for item in materials:
+        m = material(item)
+        if not isinstance(m, kind):
+            what = "a Tillotson material" if isinstance(m, TillotsonMaterial) else f"a table ({m.family})"
+            wanted = "a table" if kind is TableMaterial else "a Tillotson material"
+            raise ValueError(f"materials: {m.name} ({m.mat_id}) is {what}, not {wanted} (mixed runs: "
+                             "taichi_sph.eos.planetary_eos)")
+        if m not in chosen:
+            chosen.append(m)
+    if not chosen:
+        raise ValueError("materials: give at least one material name or id")
+    return tuple(chosen)

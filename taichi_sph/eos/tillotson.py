@@ -59,8 +59,8 @@ import math
 import numpy as np
 import taichi as ti
 
-from .base import EquationOfState
-from .materials import TillotsonMaterial, material as lookup_material
+from .base import PlanetaryEOS
+from .materials import TillotsonMaterial, select
 
 LOW_DENSITY_OPTIONS = ("tension", "floor", "cut")
 HYBRID_SOUNDSPEED_OPTIONS = ("interpolate", "exact")
@@ -119,7 +119,7 @@ def cold_curve_si(m: TillotsonMaterial, eta_max: float = ETA_TABLE_MAX, n: int =
 
 
 @ti.data_oriented
-class Tillotson(EquationOfState):
+class Tillotson(PlanetaryEOS):
     """Tillotson EOS for the materials of one run (see module docstring).
 
     Parameters
@@ -132,19 +132,12 @@ class Tillotson(EquationOfState):
     """
 
     name = "tillotson"
+    EXTRA = ("u_cold", "specific_energy")
 
     def __init__(self, materials, low_density: str = "tension", *,
                  hybrid_soundspeed: str = "interpolate", eta_cut: float = 0.8,
                  p_floor: float = 0.01):
-        if isinstance(materials, (str, int, TillotsonMaterial)):
-            materials = [materials]
-        mats = []
-        for item in materials:
-            m = lookup_material(item)
-            if m not in mats:
-                mats.append(m)
-        if not mats:
-            raise ValueError("materials: give at least one material name or id")
+        mats = select(materials, TillotsonMaterial)
         if low_density not in LOW_DENSITY_OPTIONS:
             raise ValueError(f"low_density={low_density!r}: allowed values are "
                              f"{', '.join(LOW_DENSITY_OPTIONS)}")
@@ -213,15 +206,6 @@ class Tillotson(EquationOfState):
         }
 
     # ------------------------------------------------------------------ Taichi side
-    @ti.func
-    def slot(self, mat):
-        """Slot of material id ``mat`` in this object's fields; -1 if not bound."""
-        s = -1
-        for k in ti.static(range(self.n_mat)):
-            if mat == ti.static(self.material_ids[k]):
-                s = k
-        return s
-
     @ti.func
     def _pressure_c2(self, rho_in, u_in, s):
         """(P, c^2 before the floor) for slot ``s`` in internal units."""
@@ -351,44 +335,7 @@ class Tillotson(EquationOfState):
         for T > 0 (NaN if ``mat`` unknown)."""
         return self.cold_energy(rho, mat) + self.par[ti.max(self.slot(mat), 0), _CV] * T
 
-    # ------------------------------------------------------------------ host kernel
-    @ti.kernel
-    def _host_kernel(self, rho: ti.types.ndarray(ndim=1), u: ti.types.ndarray(ndim=1),
-                     mat: ti.types.ndarray(ndim=1), out: ti.types.ndarray(ndim=2)):
-        for i in range(rho.shape[0]):
-            P, c = self.pressure_soundspeed(rho[i], u[i], mat[i])
-            out[i, 0] = P
-            out[i, 1] = c
-            out[i, 2] = self.temperature(rho[i], u[i], mat[i])
-            out[i, 3] = self.cold_energy(rho[i], mat[i])
-
-    def evaluate_si(self, mat_id, rho, u):
-        """Run the ``ti.func``\\ s on numpy arrays in SI (kg/m^3, J/kg; the same shape).
-
-        Returns a dict of SI arrays: ``P`` (Pa), ``c`` (m/s), ``T`` (K), ``u_cold`` (J/kg).
-        ``mat_id`` is one id or an array of ids of the same shape.
-        """
-        from .. import backend
-
-        if self.units is None:
-            raise RuntimeError("Tillotson.evaluate_si: call bind(units) first")
-        rho = np.asarray(rho, dtype=np.float64)
-        u = np.asarray(u, dtype=np.float64)
-        rho, u = np.broadcast_arrays(rho, u)
-        shape = rho.shape
-        mat = np.broadcast_to(np.asarray(mat_id, dtype=np.int32), shape)
-        dtype = backend.current().numpy_real
-        U = self.units
-        rho_i = np.ascontiguousarray((rho / U.density).ravel(), dtype=dtype)
-        u_i = np.ascontiguousarray((u / U.specific_energy).ravel(), dtype=dtype)
-        mat_i = np.ascontiguousarray(mat.ravel(), dtype=np.int32)
-        out = np.zeros((rho_i.size, 4), dtype=dtype)
-        if rho_i.size:
-            self._host_kernel(rho_i, u_i, mat_i, out)
-        out = out.astype(np.float64)
-        return {
-            "P": (out[:, 0] * U.pressure).reshape(shape),
-            "c": (out[:, 1] * U.velocity).reshape(shape),
-            "T": out[:, 2].reshape(shape),
-            "u_cold": (out[:, 3] * U.specific_energy).reshape(shape),
-        }
+    @ti.func
+    def extra(self, rho, u, mat):
+        """The host evaluation's extra column: u_cold(rho)."""
+        return self.cold_energy(rho, mat)

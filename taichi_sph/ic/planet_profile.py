@@ -6,11 +6,14 @@ Hydrostatic equilibrium of a self-gravitating sphere,
 
     dP/dr = -G m(r) rho / r^2,     dm/dr = 4 pi r^2 rho,                      (1)
 
-with the Tillotson EOS (:func:`taichi_sph.eos.evaluate`, the simulation's own
-``ti.func``) and either an isothermal planet (``u = u_cold(rho) + C_V T``, the WoMa
-rule, Ruiz-Bonilla et al. 2021, MNRAS 500, 2861, section 2) or a uniform specific
-internal energy.  Equations (1) are integrated inward from the surface (r = R, m = M,
-P = 0, where the surface density solves P(rho, u(rho)) = 0) and R is found by
+with the Tillotson or tabulated EOS (:func:`taichi_sph.eos.evaluate`, the simulation's
+own ``ti.func``) and either an isothermal planet (Tillotson: ``u = u_cold(rho) + C_V T``,
+the WoMa rule, Ruiz-Bonilla et al. 2021, MNRAS 500, 2861, section 2; a table: its own
+u(rho, T), WoMa's "power=0" temperature profile) or a uniform specific internal energy.
+Equations (1) are integrated inward from the surface (r = R, m = M, P = P_s, where the
+surface density solves P(rho, u(rho)) = P_s: 0 for Tillotson layers, whose cold expanded
+branch reaches it, and 1 bar for tables, whose pressures are >= 0 and, on an isotherm,
+settle on the vapour pressure below the condensed density) and R is found by
 shooting so that the mass runs out exactly at the centre, as in WoMa's layer
 "L1/L2" shooting on the radius (Ruiz-Bonilla et al. 2021, section 2.2).
 
@@ -52,6 +55,10 @@ from ..units import G_SI
 #: Tabulated density range of each layer: up to this many rho0 (the EOS cold-curve table).
 _ETA_MAX = 16.0
 _N_TABLE = 4000
+#: Surface pressure (Pa) of a planet with a tabulated layer (1 bar).
+TABLE_SURFACE_PRESSURE = 1e5
+#: Largest relative dip of P(rho) along a layer's curve levelled as a flat phase transition.
+PHASE_FLAT_RTOL = 1e-3
 
 
 @dataclass
@@ -126,48 +133,65 @@ class PlanetProfile:
 class _LayerEOS:
     """rho(P), u(rho) and T(rho) of one layer along its isotherm / uniform-u curve."""
 
-    def __init__(self, mat, temperature_K, specific_energy):
-        from ..eos import energy_from_temperature, evaluate, material
+    def __init__(self, mat, temperature_K, specific_energy, P_surface=0.0, tables=None):
+        from ..eos import TableMaterial, energy_from_temperature, evaluate, host_table, material
 
         self.m = material(mat)
         self.T_K = temperature_K
         self.u_const = specific_energy
+        self.tables = tables
 
         def u_of(rho):
             if temperature_K is not None:
-                return energy_from_temperature(self.m, rho, np.full_like(rho, temperature_K))
+                return energy_from_temperature(self.m, rho, np.full_like(rho, temperature_K), tables=tables)
             return np.full_like(rho, specific_energy)
 
         self._u_of = u_of
-        rho0 = self.m.rho0
-        # Coarse pass: locate the zero-pressure (surface) density.
-        rho = rho0 * np.geomspace(0.05, _ETA_MAX, 1200)
-        P, _ = evaluate(self.m, rho, u_of(rho))
+        if isinstance(self.m, TableMaterial):
+            table = host_table(self.m, tables).tables[0]
+            self.rho0 = table.reference_density()
+            rho_max = min(_ETA_MAX * self.rho0, float(table.rho[-1]))
+        else:
+            self.rho0 = self.m.rho0
+            rho_max = _ETA_MAX * self.rho0
+        rho0 = self.rho0
+        # Coarse pass: locate the surface density, where P = P_surface.
+        rho = np.geomspace(0.05 * rho0, rho_max, 1200)
+        P, _ = evaluate(self.m, rho, u_of(rho), tables=tables)
+        P = P - P_surface
         if P[-1] <= 0:
-            raise ValueError(f"{self.m.name}: P <= 0 up to {_ETA_MAX} rho0; no hydrostatic state")
+            raise ValueError(f"{self.m.name}: P <= {P_surface:g} Pa up to {rho_max:.4g} kg/m^3; "
+                             "no hydrostatic state")
         nonpos = np.nonzero(P <= 0)[0]
         if len(nonpos) == 0:
             what = (f"temperature_K={temperature_K}" if temperature_K is not None
                     else f"specific_energy={specific_energy}")
             raise ValueError(
-                f"{what}: {self.m.name} has P > 0 down to 0.05 rho0 (vapour, no surface "
-                f"where P = 0); use a lower temperature/energy")
+                f"{what}: {self.m.name} has P > {P_surface:g} Pa down to 0.05 rho0 (vapour, no surface "
+                f"there); use a lower temperature/energy")
         i0 = nonpos[-1]
         from scipy.optimize import brentq
 
         def p_scalar(x):
             r = np.array([x])
-            return float(evaluate(self.m, r, u_of(r))[0][0])
+            return float(evaluate(self.m, r, u_of(r), tables=tables)[0][0]) - P_surface
 
         self.rho_surface = brentq(p_scalar, rho[i0], rho[i0 + 1], xtol=1e-12 * rho0, rtol=1e-14)
         # Fine pass from the surface density up.
-        rho = np.geomspace(self.rho_surface, _ETA_MAX * rho0, _N_TABLE)
+        rho = np.geomspace(self.rho_surface, rho_max, _N_TABLE)
         u = u_of(rho)
-        P, _ = evaluate(self.m, rho, u)
-        P[0] = 0.0
-        if np.any(np.diff(P) <= 0):
+        P, _ = evaluate(self.m, rho, u, tables=tables)
+        P[0] = P_surface
+        # A table's phase transitions are flat in P (a Maxwell construction or WoMa's
+        # monotonic P), where interpolating off its temperature nodes leaves wiggles of
+        # ~1e-4 relative: those are levelled (P's running maximum) and the flat points
+        # dropped, so rho jumps at that pressure.  A larger decrease is an error.
+        rising = np.maximum.accumulate(P)
+        if np.any(rising - P > PHASE_FLAT_RTOL * rising):
             raise ValueError(f"{self.m.name}: P(rho) not increasing along the chosen "
                              "temperature/energy curve; no unique hydrostatic profile")
+        keep = np.concatenate(([True], np.diff(rising) > 0))
+        rho, P = rho[keep], rising[keep]
         self.rho_tab = rho
         self.P_tab = P
         self._P_list = P.tolist()
@@ -177,7 +201,7 @@ class _LayerEOS:
     def rho_of_P(self, P: float) -> float:
         """Scalar linear interpolation (fast path for the RK4 loop); clamps at the ends."""
         Pl = self._P_list
-        if P <= 0.0:
+        if P <= Pl[0]:
             return self._rho_list[0]
         i = bisect.bisect_right(Pl, P)
         if i >= len(Pl):
@@ -201,21 +225,22 @@ def _check_positive(name, value, allowed="> 0"):
 def hydrostatic_profile(mass_kg: float, core_fraction: float, core_material="iron",
                         mantle_material="granite", temperature_K: float | None = None,
                         specific_energy: float | None = None,
-                        n_shells: int = 1000) -> PlanetProfile:
+                        n_shells: int = 1000, tables: str | None = None) -> PlanetProfile:
     """Hydrostatic two-layer planet (see module docstring).
 
     Parameters
     ----------
     mass_kg : total mass, kg, > 0.
     core_fraction : core mass / total mass, in [0, 1) (0: single-layer planet).
-    core_material, mantle_material : Tillotson material names or ids.
+    core_material, mantle_material : material names or ids (Tillotson or tabulated).
     temperature_K : isothermal planet at this T (K, > 0); or
     specific_energy : uniform specific internal energy (J/kg, > 0).  Exactly one of the two.
     n_shells : RK4 steps / output nodes (besides the duplicated boundary), in [100, 200000].
+    tables : folder of the EOS tables (default: WoMa's data folder).
     """
     from scipy.optimize import brentq
 
-    from ..eos import material, temperature as eos_temperature
+    from ..eos import TableMaterial, material, temperature as eos_temperature
 
     _check_positive("mass_kg", mass_kg, "> 0 kg")
     if core_fraction is None or not np.isfinite(core_fraction) or not 0.0 <= core_fraction < 1.0:
@@ -235,8 +260,9 @@ def hydrostatic_profile(mass_kg: float, core_fraction: float, core_material="iro
     M = float(mass_kg)
     fc = float(core_fraction)
 
-    mantle = _LayerEOS(mantle_m, temperature_K, specific_energy)
-    core = _LayerEOS(core_m, temperature_K, specific_energy) if fc > 0 else None
+    P_s = TABLE_SURFACE_PRESSURE if isinstance(mantle_m, TableMaterial) else 0.0
+    mantle = _LayerEOS(mantle_m, temperature_K, specific_energy, P_s, tables)
+    core = _LayerEOS(core_m, temperature_K, specific_energy, P_s, tables) if fc > 0 else None
 
     # Layers from the surface inward: (eos, x_top, x_bottom, steps).
     x_c = fc ** (1.0 / 3.0)
@@ -261,7 +287,7 @@ def hydrostatic_profile(mass_kg: float, core_fraction: float, core_material="iro
         (error O(x_1^4), far below the RK4 error).
         """
         s = R ** 3
-        P = 0.0
+        P = P_s
         nodes = []
         R3 = R ** 3
         for li, (eos, xa, xb, nsteps) in enumerate(layers):
@@ -316,7 +342,7 @@ def hydrostatic_profile(mass_kg: float, core_fraction: float, core_material="iro
 
     # Bracket R around the uncompressed estimate sum(M_layer/rho0) (always compressed,
     # so the true R is smaller; thermal expansion can make it larger).
-    V0 = (fc * M / core_m.rho0 if fc > 0 else 0.0) + (1 - fc) * M / mantle_m.rho0
+    V0 = (fc * M / core.rho0 if fc > 0 else 0.0) + (1 - fc) * M / mantle.rho0
     R0 = (3.0 * V0 / (4.0 * math.pi)) ** (1.0 / 3.0)
     lo, hi = 0.6 * R0, 1.5 * R0
     for _ in range(40):
@@ -350,12 +376,12 @@ def hydrostatic_profile(mass_kg: float, core_fraction: float, core_material="iro
         sel = np.array([e is eos for e in eos_of])
         rho[sel] = eos.rho_of_P_array(P[sel])
         u[sel] = eos.u_of(rho[sel])
-        T[sel] = eos_temperature(eos.m, rho[sel], u[sel])
+        T[sel] = eos_temperature(eos.m, rho[sel], u[sel], tables=tables)
         mat[sel] = eos.m.mat_id
         if P[sel].max() > eos.P_max:
             raise ValueError(
                 f"mass_kg={mass_kg!r}: the pressure in the {eos.m.name} layer "
-                f"({P[sel].max():.3g} Pa) exceeds the EOS table ({_ETA_MAX} rho0); "
+                f"({P[sel].max():.3g} Pa) exceeds the EOS range ({eos.rho_tab[-1]:.4g} kg/m^3); "
                 "allowed masses are those whose layers stay below that compression")
     m_enc = M * x ** 3
     m_enc[-1] = M

@@ -52,31 +52,41 @@ def impact_particles(target, impactor, *, v_contact=None, v_contact_over_vesc=No
     return merged, geo
 
 
-def impact_monitor(units=PLANETARY, planet_density=None):
+def impact_monitor(units=PLANETARY, planet_density=None, tables=None):
     """Monitor for :class:`~taichi_sph.scene.Setup`: the impact metrics of the summary, the disk
     classified by the equivalent-circular-orbit rule (Canup 2004) and, as ``*_periapsis``, by the
     periapsis rule (orbits that never return inside the planet: the seed's "never collides with
-    the Earth again"); the planet's radius from its own SPH density (``classify(density=...)``)."""
-    from ..analysis.impact import classify, impact_metrics
+    the Earth again"); the planet's radius from its own SPH density (``classify(density=...)``);
+    with tabulated materials the disk's vapour fraction (``disk_vapour_fraction``; ``tables``: the
+    table folder, default WoMa's)."""
+    from ..analysis.impact import classify, disk_vapour_fraction, impact_metrics
+    from ..eos.materials import material_ids
+
+    table_ids = material_ids("ANEOS") + material_ids("SESAME")
 
     def monitor(particles, t):
         args = (particles["x"], particles["v"], particles["m"])
         kw = dict(G=units.G, material=particles["mat"], origin=particles["origin"], planet_density=planet_density,
                   density=particles.get("rho"))  # the planet's radius from its members' SPH volumes
-        out = impact_metrics(classify(*args, **kw), units)
+        result = classify(*args, **kw)
+        out = impact_metrics(result, units)
         peri = impact_metrics(classify(*args, criterion="periapsis", **kw), units)
         for key in ("disk_mass_lunar", "disk_iron_fraction", "disk_impactor_fraction", "n_disk"):
             out[f"{key}_periapsis"] = peri[key]
+        if "rho" in particles and np.isin(particles["mat"], table_ids).any():
+            out.update(disk_vapour_fraction(result.labels, particles["m"], particles["mat"],
+                                            particles["rho"] * units.density, particles["u"] * units.specific_energy,
+                                            tables=tables))
         return out
 
     return monitor
 
 
 def impact_parameters(*, n, b, v_imp_vesc, t_end=24.0, temperature=2000.0, core_fraction=0.3, integrator="leapfrog",
-                      kernel="cubic_spline", n_snapshots=24):
+                      kernel="cubic_spline", n_snapshots=24, core_material="iron", mantle_material="granite"):
     """The parameters shared by the impact scenes (defaults per scene)."""
     from ..eos.materials import names
-    from ..params import Param, numerics
+    from ..params import Param, eos_tables, numerics
 
     return [
         Param("n", n, "total number of particles (equal masses)", low=200, high=5_000_000, kind=int),
@@ -90,8 +100,9 @@ def impact_parameters(*, n, b, v_imp_vesc, t_end=24.0, temperature=2000.0, core_
         Param("t_before", 1.0, "time from the start to first contact", unit="h", low=0.01, high=100.0),
         Param("t_end", t_end, "simulated time", unit="h", low=0.0, high=1000.0),
         Param("core_fraction", core_fraction, "iron core mass fraction of both bodies", low=0.0, high=0.9),
-        Param("core_material", "iron", "core material", choices=tuple(names()), kind=str),
-        Param("mantle_material", "granite", "mantle material", choices=tuple(names()), kind=str),
+        Param("core_material", core_material, "core material", choices=tuple(names()), kind=str),
+        Param("mantle_material", mantle_material, "mantle material", choices=tuple(names()), kind=str),
+        eos_tables(),
         # above ~10,600 K (granite; basalt 12,300 K, dunite 18,100 K) Tillotson gives no surface where P = 0
         Param("temperature", temperature, "initial isothermal temperature (molten at 2000 K)", unit="K",
               low=1.0, high=1e4),
@@ -108,6 +119,12 @@ def impact_parameters(*, n, b, v_imp_vesc, t_end=24.0, temperature=2000.0, core_
         *numerics(integrator=integrator, kernel=kernel, n_snapshots=n_snapshots, gravity=True),
     ]
 
+
+#: The canonical Moon-forming impact (Canup & Asphaug 2001; Canup 2004): target and impactor masses
+#: (Earth masses) and the impact parameter of a 45 degree impact.
+CANONICAL_TARGET_MASS = 0.887
+CANONICAL_IMPACTOR_MASS = 0.133
+CANONICAL_B = math.sin(math.radians(45.0))
 
 #: Numerics presets of the impact scenes: today's defaults, or the seed paper's (Benz 1986).
 NUMERICS = ("modern", "seed")
@@ -143,7 +160,7 @@ def impact_setup(p, target_mass, impactor_mass, b_default):
             bodies.append(settled_planet(mass, p["core_fraction"], n=n,
                                          kernel="cubic_spline" if seed_numerics else p["kernel"],
                                          core_material=p["core_material"], mantle_material=p["mantle_material"],
-                                         temperature=p["temperature"], **seed))
+                                         temperature=p["temperature"], tables=p["eos_tables"], **seed))
     if p["b"] is not None and p["L_total"] is not None:
         raise ValueError("parameters b and L_total: give one of them (b fixes the angle, L_total the angular "
                          "momentum)")
@@ -157,10 +174,11 @@ def impact_setup(p, target_mass, impactor_mass, b_default):
         arrays["h"] = arrays["h"] * SEED_H_SCALE
     materials = sorted(set(arrays["mat"].tolist()))
     seed_choices = {"viscosity": Viscosity(balsara=False), "fixed_h": True} if seed_numerics else {}
-    physics = planet_physics(materials, kernel=p["kernel"], low_density=p["low_density"],
+    physics = planet_physics(materials, kernel=p["kernel"], low_density=p["low_density"], tables=p["eos_tables"],
                              **integration(p), h_max=p["h_max"] * R_EARTH / PLANETARY.length_m, **seed_choices)
     notes = {"geometry": geo.summary(),
              "target": {k: v for k, v in bodies[0].meta.items() if k != "profile"},
              "impactor": {k: v for k, v in bodies[1].meta.items() if k != "profile"}}
     return Setup(physics=physics, particles=arrays, t_end=p["t_end"], units=PLANETARY,
-                 n_snapshots=p["n_snapshots"], monitors={"impact": impact_monitor()}, notes=notes)
+                 n_snapshots=p["n_snapshots"], monitors={"impact": impact_monitor(tables=p["eos_tables"])},
+                 notes=notes)

@@ -68,18 +68,20 @@ def escape_speed(mass, radius, G) -> float:
     return math.sqrt(2.0 * G * mass / radius)
 
 
-def planet_physics(materials, *, kernel="cubic_spline", low_density="tension", damping=0.0, units=PLANETARY,
-                   h_max=None, eta=None, viscosity=None, fixed_temperature=None, fixed_energy=False, **integration):
-    """Hydro (Tillotson) + self-gravity for planetary runs, softening matched to the kernel.
+def planet_physics(materials, *, kernel="cubic_spline", low_density="tension", tables=None, damping=0.0,
+                   units=PLANETARY, h_max=None, eta=None, viscosity=None, fixed_temperature=None, fixed_energy=False,
+                   **integration):
+    """Hydro (each material's EOS: Tillotson with ``low_density``, tables from the folder ``tables``
+    or WoMa's) + self-gravity for planetary runs, softening matched to the kernel.
 
     ``damping``, ``fixed_temperature``, ``fixed_energy``: the relaxation switches of
     :class:`~taichi_sph.physics.Physics` (settling only).
     ``integration``: integrator, rtol, atol (see :func:`taichi_sph.params.integration`)."""
-    from ..eos.tillotson import Tillotson
+    from ..eos.mixture import planetary_eos
     from ..hydro import Viscosity
     from ..physics import Physics
 
-    return Physics(dim=3, eos=Tillotson(materials, low_density=low_density), kernel=kernel, eta=eta,
+    return Physics(dim=3, eos=planetary_eos(materials, low_density=low_density, tables=tables), kernel=kernel, eta=eta,
                    viscosity=viscosity or Viscosity(), gravity="exponential" if kernel == "exponential" else "cubic_spline",
                    G=units.G, h_max=h_max or math.inf, damping=damping, fixed_temperature=fixed_temperature,
                    fixed_energy=fixed_energy, **integration)
@@ -93,18 +95,19 @@ def _eta(kernel):
 
 def build_planet(mass_earth, core_fraction, *, core_material="iron", mantle_material="granite",
                  temperature=None, specific_energy=None, n=2000, kernel="cubic_spline", seed=0,
-                 units=PLANETARY) -> Body:
-    """Unsettled particles of a hydrostatic planet (``temperature`` K or ``specific_energy`` J/kg)."""
+                 tables=None, units=PLANETARY) -> Body:
+    """Unsettled particles of a hydrostatic planet (``temperature`` K or ``specific_energy`` J/kg;
+    ``tables``: the folder of EOS tables, default WoMa's)."""
     from ..ic.planet_profile import hydrostatic_profile, place_particles
 
     prof = hydrostatic_profile(mass_earth * M_EARTH, core_fraction, core_material, mantle_material,
-                               temperature_K=temperature, specific_energy=specific_energy)
+                               temperature_K=temperature, specific_energy=specific_energy, tables=tables)
     parts = place_particles(prof, n, seed=seed)
     m = parts["mass"] / units.mass_kg
     rho = parts["rho"] / units.density
     meta = {"mass_earth": mass_earth, "core_fraction": core_fraction, "core_material": str(core_material),
             "mantle_material": str(mantle_material), "temperature_K": temperature,
-            "specific_energy_J_kg": specific_energy, "n": n, "kernel": kernel,
+            "specific_energy_J_kg": specific_energy, "n": n, "kernel": kernel, "tables": tables,
             "profile_radius": prof.radius / units.length_m, "core_radius": prof.core_radius / units.length_m,
             "profile": {"r": (prof.r / units.length_m).tolist(), "rho": (prof.rho / units.density).tolist()}}
     x = parts["pos"] / units.length_m
@@ -133,7 +136,7 @@ def settle(body: Body, *, kernel="cubic_spline", tol=0.003, max_rounds=10, units
     v_esc = escape_speed(body.mass, radius, G)
     T = body.meta.get("temperature_K")
     physics = planet_physics(sorted(set(body.mat.tolist())), kernel=kernel, damping=1.0 / t_ff, units=units,
-                             fixed_temperature=T, fixed_energy=T is None)
+                             tables=body.meta.get("tables"), fixed_temperature=T, fixed_energy=T is None)
     state = body.arrays()
     rms = math.inf
     for rounds in range(1, max_rounds + 1):
