@@ -57,7 +57,7 @@ class System:
         self.evolve_energy = physics.hydro and not physics.holds_energy
         self.state_fields = ("x", "v", "u") if self.evolve_energy else ("x", "v")
         self.dt_min_field = ti.field(self.p.real, ())
-        self.bad_field = ti.field(ti.i32, ())
+        self.bad_field = ti.field(ti.i64, ())
         self.rate_evaluations = 0
         self._active_list = None  # indices of the active particles (individual time steps, gravity)
         self._n_active = ti.field(ti.i32, ())
@@ -174,25 +174,56 @@ class System:
         return self.p.get("T")
 
     # ---------------------------------------------------------------- checks
+    #: The stages of a step in the order a NaN or inf spreads through them: a particle's own h or
+    #: density, then its EOS state (P, c_s, from its own rho and u), then the accelerations and du/dt
+    #: that its neighbours' pair terms share (and the u and v they kick), then positions. The root
+    #: cause of a failure is the first particle of the earliest bad stage: its neighbours' P and c_s
+    #: were computed before the bad value reached them.
+    BAD_STAGES = ("smoothing length or density", "EOS state (P, c_s)",
+                  "acceleration, du/dt, internal energy or velocity", "position")
+
+    @ti.func
+    def _bad(self, s) -> ti.i32:
+        return ti.i32(not (s == s and ti.abs(s) < 1e300))
+
     @ti.kernel
-    def _first_bad(self, n: ti.i32) -> ti.i32:
-        self.bad_field[None] = n
+    def _first_bad(self, n: ti.i32) -> ti.i64:
+        """stage * n + index of the root-cause particle (see BAD_STAGES), or 4 n when all are finite."""
+        self.bad_field[None] = ti.i64(4) * n
         for i in range(n):
-            s = self.p.x[i].sum() + self.p.v[i].sum() + self.p.a[i].sum() + self.p.h[i]
+            stage = 4
+            if self._bad(self.p.x[i].sum()):
+                stage = 3
+            if self._bad(self.p.a[i].sum() + self.p.v[i].sum()):
+                stage = 2
             if ti.static(self.hydro_on):
-                s += self.p.u[i] + self.p.rho[i] + self.p.dudt[i]
-            if not (s == s and ti.abs(s) < 1e300):
-                ti.atomic_min(self.bad_field[None], i)
+                if self._bad(self.p.dudt[i] + self.p.u[i]):
+                    stage = 2
+                if self._bad(self.p.P[i] + self.p.cs[i]):
+                    stage = 1
+                if self._bad(self.p.rho[i]):
+                    stage = 0
+            if self._bad(self.p.h[i]):
+                stage = 0
+            if stage < 4:
+                ti.atomic_min(self.bad_field[None], ti.i64(stage) * n + i)
         return self.bad_field[None]
 
     def check_finite(self) -> None:
-        """Raise :class:`RunFailure` naming the first particle with a NaN or inf."""
-        i = self._first_bad(self.p.n)
-        if i < self.p.n:
-            state = {k: self.p.get(k)[i].tolist() for k in self.p.fields if k in ("x", "v", "a", "h", "u", "rho", "dudt")}
+        """Raise :class:`RunFailure` naming the root-cause particle of a NaN or inf (see BAD_STAGES)."""
+        n = self.p.n
+        code = int(self._first_bad(n))
+        if code < 4 * n:
+            stage, i = divmod(code, n)
+            keys = ("x", "v", "a", "h", "u", "rho", "P", "cs", "dudt")
+            state = {k: self.p.get(k)[i].tolist() for k in self.p.fields if k in keys}
             bad = [k for k, v in state.items() if not np.all(np.isfinite(v))]
+            spread = {k: int(np.count_nonzero((~np.isfinite(self.p.get(k))).reshape(n, -1).any(axis=1)))
+                      for k in ("x", "a") if k in self.p.fields}
             who = f"ID {int(self.p.get('id')[i])}" + (f", material {int(self.p.get('mat')[i])}" if self.p.has("mat") else "")
-            exc = RunFailure(f"non-finite value at particle {i} ({who}) in {', '.join(bad)}: {state}")
+            exc = RunFailure(f"non-finite value at particle {i} ({who}) in {', '.join(bad)}, first bad in its "
+                             f"{self.BAD_STAGES[stage]} (particles with a non-finite x: {spread.get('x', 0)}, "
+                             f"a: {spread.get('a', 0)}): {state}")
             exc.particle = i
             raise exc
 

@@ -326,3 +326,24 @@ def test_ctrl_c_while_taichi_loads_is_quiet():
     assert "Traceback" not in err, err
     assert proc.returncode == 130, (proc.returncode, err)
     assert "interrupted" in err
+
+
+def test_a_nan_that_spread_names_its_root_cause():
+    """An inf injected into one particle's u spreads to its neighbours' accelerations within the
+    step; the failure names that particle (its EOS state went bad first), not the lowest index."""
+    import taichi_sph as ts
+    from taichi_sph.errors import RunFailure
+
+    sim = ts.Simulation.from_scene("sod", n=100, t_end=0.01, progress=False)
+    system = sim.system
+    sim.integrator.start()
+    k = 60
+    u = system.p.get("u")
+    u[k] = np.inf
+    system.p.load({"u": u})
+    sim.integrator.step(1e-4)
+    a = system.p.get("a")
+    bad = np.nonzero(~np.isfinite(a).all(axis=1))[0]
+    assert len(bad) > 1 and bad.min() < k  # the NaN spread to neighbours, some below k
+    with pytest.raises(RunFailure, match=f"particle {k} .*first bad in its EOS state"):
+        system.check_finite()

@@ -120,7 +120,8 @@ def settle(body: Body, *, kernel="cubic_spline", tol=0.003, max_rounds=10, units
 
     The default tolerance (0.3%) leaves room for the free evolution afterwards to stay below 1%.
 
-    Each round runs 3 free-fall times t_ff = sqrt(R^3 / (G M)); velocities are zeroed between rounds.
+    Each round runs 3 free-fall times t_ff = sqrt(R^3 / (G M)); velocities are zeroed between rounds
+    (one :class:`~taichi_sph.run.simulation.Simulation`, reset to each round's state).
     The profile's thermal state is held while the particles settle: an isothermal body keeps
     u = u_cold(rho) + C_V T at its own SPH density, a uniform-u body keeps its u (as SWIFT's
     fixed-entropy settling does). Left to the energy equation, the viscous and PdV work of
@@ -139,9 +140,11 @@ def settle(body: Body, *, kernel="cubic_spline", tol=0.003, max_rounds=10, units
                              tables=body.meta.get("tables"), fixed_temperature=T, fixed_energy=T is None)
     state = body.arrays()
     rms = math.inf
+    sim = Simulation(Setup(physics=physics, particles=state, t_end=3 * t_ff, units=units, n_snapshots=1),
+                     name="settle", progress=progress)
     for rounds in range(1, max_rounds + 1):
-        sim = Simulation(Setup(physics=physics, particles=state, t_end=3 * t_ff, units=units, n_snapshots=1),
-                         name="settle", progress=progress)
+        if rounds > 1:
+            sim.reset(state)  # the same run again from the new state: kernels and fields kept
         sim.run()
         p = sim.particles()
         rms = float(np.sqrt(np.sum(p["m"] * np.sum(p["v"] ** 2, 1)) / np.sum(p["m"])))

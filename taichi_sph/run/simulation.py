@@ -125,6 +125,22 @@ class Simulation:
         extra = [k for k in ("u", "mat", "origin") if k in arrays]
         self.system = System(physics, n, setup.units or DIMENSIONLESS, extra_fields=extra)
         self.integrator = make_integrator(physics.integrator, self.system)
+        self.out: Path | None = None
+        self.reset(arrays)
+        self.last_checkpoint: Path | None = None
+        self._last_ckpt_step = -1
+        self._stop_signal = None
+        self._log: RunLog | None = None
+        self._pending: list[str] = []
+
+    def reset(self, arrays: dict) -> None:
+        """Load a new particle state (numpy arrays in internal units, the setup's fields and count; IDs
+        0..n-1 unless given) and set the clock back to 0, keeping the compiled kernels and fields: the
+        next :meth:`run` starts from it (settling a planet in rounds reuses one run this way)."""
+        count = len(arrays["m"])
+        if self.system.p.n and count != self.system.p.n:
+            raise ValueError(f"reset: {count} particles, this run has {self.system.p.n}")
+        arrays = {"id": np.arange(count), **arrays}
         real = self.backend.numpy_real
         self.system.p.load({k: np.asarray(v, dtype=np.int32 if k in ("id", "mat", "origin") else real)
                             for k, v in arrays.items()})
@@ -133,17 +149,11 @@ class Simulation:
         self.history: list[dict] = []
         self.monitor_history: dict[str, list[dict]] = {}
         self.snapshots: list[str] = []
-        self.out: Path | None = None
         self.next_output = 1  # index of the next snapshot in the output schedule
         self.wall_used = 0.0  # wall-clock seconds of earlier sessions (restored from a checkpoint)
         self.dt_min_seen = math.inf
         self.dt_first = None  # the first step of the run: the time-step floor is a fraction of it
         self.restarts = 0
-        self.last_checkpoint: Path | None = None
-        self._last_ckpt_step = -1
-        self._stop_signal = None
-        self._log: RunLog | None = None
-        self._pending: list[str] = []
 
     @classmethod
     def from_scene(cls, scene, *, arch=None, precision=None, progress=True, **overrides):
