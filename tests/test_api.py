@@ -92,13 +92,14 @@ def test_reset_reruns_from_a_new_state_bit_identically():
     initial state equals the first run bit for bit, after the store was reordered in between."""
     sim = ts.Simulation.from_scene("sedov", n=8, t_end=0.002, n_snapshots=1, progress=False)
     start = {k: v for k, v in sim.particles().items() if k in ("x", "v", "m", "h", "u")}
-    sim.run()
+    one = sim.run()
     first = sim.particles()
     sim.reset(start)
     assert sim.t == 0.0 and sim.steps == 0
-    sim.run()
+    two = sim.run()
     second = sim.particles()
     for k in ("x", "v", "u", "rho", "h"):
         np.testing.assert_array_equal(first[k], second[k])
+    assert one["counters"] == two["counters"] and one["steps"] == two["steps"]
     with pytest.raises(ValueError, match="reset: 3 particles"):
         sim.reset({k: v[:3] for k, v in start.items()})

@@ -341,13 +341,14 @@ def test_every_integrator_resumes_bit_identically(integrator, timestep, tmp_path
         pytest.skip("bit-identical restarts are promised on the CPU backend")
     params = {**PARAMS, "t_end": "0.02", "integrator": integrator, "rtol": "1e-4", "timestep": timestep}
     ref_out = tmp_path / "ref"
-    ref_sim = ts.Simulation.from_scene("sedov", progress=False, **params)
-    ref_sim.run(out=ref_out, checkpoint_every=3)
-    ref = {"particles": ref_sim.particles(), "snapshots": snapshot_data(ref_out),
+    sim = ts.Simulation.from_scene("sedov", progress=False, **params)
+    initial = sim.particles()
+    sim.run(out=ref_out, checkpoint_every=3)
+    ref = {"particles": sim.particles(), "snapshots": snapshot_data(ref_out),
            "summary": json.loads((ref_out / "summary.json").read_text())}
     assert ref["summary"]["steps"] > 6
     out = tmp_path / "run"
-    sim = ts.Simulation.from_scene("sedov", progress=False, **params)
+    sim.reset(initial)  # the interrupted run: the same start (tests/test_api.py), kernels kept
     orig = sim.integrator.step
 
     def step(dt_max):

@@ -9,7 +9,7 @@ import pytest
 
 import taichi_sph as ts
 from taichi_sph.recipes.planet import settled_planet
-from taichi_sph.units import PLANETARY
+from taichi_sph.units import M_EARTH, M_MOON, PLANETARY
 
 IMPACT_KEYS = ("disk_mass_lunar", "disk_iron_fraction", "disk_impactor_fraction", "escaping_mass_lunar",
                "angular_momentum_LEM", "largest_clump_mass_lunar")
@@ -52,6 +52,15 @@ def test_small_impact_conserves_and_reports(tmp_path):
         assert key in summary["impact"]
     assert len(summary["impact_history"]) == 4
     p = sim.particles()
+    # the classification accounts for every particle: planet + disk + escaping = the total mass
+    imp = summary["impact"]
+    lunar = M_MOON / M_EARTH
+    total = float(p["m"].sum())
+    assert imp["planet_mass_earth"] + (imp["disk_mass_lunar"] + imp["escaping_mass_lunar"]) * lunar == (
+        pytest.approx(total, rel=1e-9))
+    assert 0.9 < imp["planet_mass_earth"] <= total  # 3 h after contact the target has absorbed the core
+    assert imp["n_disk"] >= 0 and imp["n_escaping"] >= 0
+    assert imp["disk_iron_fraction"] is None or 0.0 <= imp["disk_iron_fraction"] <= 1.0
     assert set(np.unique(p["origin"])) == {0, 1}
     assert set(np.unique(p["mat"])) == {100, 101}
     with h5py.File(tmp_path / "snapshot_0003.hdf5") as f:

@@ -46,7 +46,7 @@ def test_noh_2d_post_shock_state(noh_2d):
     assert_completed(summary, 0.6)
     assert all_finite(p)
     cons = summary["conservation"]
-    assert cons["energy"] < 1e-2, cons  # measured 1.2e-4
+    assert cons["energy"] < 5e-4, cons  # measured 1.2e-4
     assert cons["momentum"] < 1e-10, cons
     err = summary["error"]
     assert err["post_shock_density_exact"] == pytest.approx(16.0)
@@ -66,7 +66,7 @@ def test_noh_3d_short_run():
     assert_completed(summary, 0.3)
     assert summary["dim"] == 3
     assert all_finite(p)
-    assert summary["conservation"]["energy"] < 1e-2, summary["conservation"]
+    assert summary["conservation"]["energy"] < 2e-4, summary["conservation"]  # measured 5.5e-5
     err = summary["error"]
     assert err["post_shock_density_exact"] == pytest.approx(64.0)
     assert all(math.isfinite(err[k]) for k in ("L1_density", "L1_velocity", "post_shock_density"))
@@ -87,7 +87,7 @@ def test_gresho_vortex_stays(gresho):
     summary, p, _ = gresho
     assert_completed(summary, 0.2)
     assert all_finite(p)
-    assert summary["conservation"]["energy"] < 1e-2, summary["conservation"]  # measured 1.1e-6
+    assert summary["conservation"]["energy"] < 5e-6, summary["conservation"]  # measured 1.05e-6
     assert "viscosity_balsara" in summary["modules"] and "periodic" in summary["modules"]
     history = summary["error_history"]
     assert [h["time"] for h in history] == pytest.approx([0.0, 0.1, 0.2])
@@ -156,7 +156,7 @@ def test_toro_strong_shock(toro_strong_shock):
     s = summary["setup"]["shrink_factor"]
     assert_completed(summary, 0.012 * s)
     assert all_finite(p)
-    assert summary["conservation"]["energy"] < 5e-2, summary["conservation"]  # measured 9.7e-6
+    assert summary["conservation"]["energy"] < 5e-5, summary["conservation"]  # measured 9.6e-6
     err = summary["error"]
     assert err["toro_time"] == pytest.approx(0.012)
     assert 0.0 < err["L1_density"] < 0.25, err  # measured 0.129
@@ -169,7 +169,7 @@ def test_toro_123_near_vacuum_completes():
     summary, p, _ = run("toro", test=2, n=100, n_snapshots=1)
     assert_completed(summary, 0.15)
     assert all_finite(p)
-    assert summary["conservation"]["energy"] < 1e-2, summary["conservation"]  # measured 9.6e-7
+    assert summary["conservation"]["energy"] < 5e-6, summary["conservation"]  # measured 9.6e-7
     err = summary["error"]
     assert 0.0 < err["L1_density"] < 0.05, err  # measured 0.022
     assert err["L1_velocity"] < 0.05 and err["L1_pressure"] < 0.03, err  # measured 0.019, 0.011

@@ -37,6 +37,7 @@ Run directory (``out``)
 SIGINT (Ctrl-C) and SIGTERM stop the run at the next step boundary after
 writing a checkpoint (:class:`RunInterrupted`); a second signal aborts at once.
 """
+import copy
 import json
 import math
 import os
@@ -125,6 +126,7 @@ class Simulation:
         extra = [k for k in ("u", "mat", "origin") if k in arrays]
         self.system = System(physics, n, setup.units or DIMENSIONLESS, extra_fields=extra)
         self.integrator = make_integrator(physics.integrator, self.system)
+        self._integrator_start = copy.deepcopy(self.integrator.state())  # counters at zero, for reset()
         self.out: Path | None = None
         self.reset(arrays)
         self.last_checkpoint: Path | None = None
@@ -144,6 +146,8 @@ class Simulation:
         real = self.backend.numpy_real
         self.system.p.load({k: np.asarray(v, dtype=np.int32 if k in ("id", "mat", "origin") else real)
                             for k, v in arrays.items()})
+        self.integrator.restore(copy.deepcopy(self._integrator_start))
+        self.system.rate_evaluations = 0
         self.t = 0.0
         self.steps = 0
         self.history: list[dict] = []
