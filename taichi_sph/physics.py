@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass, field
 
 from .eos.base import EquationOfState
+from .gravity import NAMES as GRAVITY_SOLVERS
 from .hydro.viscosity import Viscosity
 from .params import TIMESTEPS
 
@@ -24,6 +25,7 @@ class Physics:
     gravity: str | None = None  # softening kernel name ("cubic_spline", "exponential") or None
     G: float = 1.0  # Newton's constant in internal units
     gravity_precision: str = "mixed"  # direct-sum pair arithmetic (gravity.direct.PRECISIONS; checked there)
+    gravity_solver: str = "direct"  # a name of taichi_sph.gravity.REGISTRY
     box: tuple = (0.0, 0.0, 0.0)  # periodic length per axis; 0 = open
     h_max: float = math.inf  # smoothing-length cap (internal units)
     integrator: str = "leapfrog"
@@ -56,6 +58,8 @@ class Physics:
             raise ValueError("hydro needs an equation of state (Physics.eos)")
         if self.gravity and self.dim != 3:
             raise ValueError(f"gravity needs dim=3 (got dim={self.dim})")
+        if self.gravity and self.gravity_solver not in GRAVITY_SOLVERS:
+            raise ValueError(f"gravity_solver={self.gravity_solver!r}: allowed values are {', '.join(GRAVITY_SOLVERS)}")
         if not 0.0 < self.courant <= 1.0:
             raise ValueError(f"courant={self.courant}: allowed range is (0, 1]")
         if not self.h_max > 0:

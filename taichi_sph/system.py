@@ -49,10 +49,11 @@ class System:
                                   fixed_h=physics.fixed_h)
             self.eta = eta
         if self.gravity_on:
-            from .gravity.direct import DirectGravity
+            from .gravity import solver_class
 
-            self.gravity = DirectGravity(physics.G, softening=physics.gravity, dim=3,
-                                         precision=physics.gravity_precision, capacity=capacity)
+            self.gravity = solver_class(physics.gravity_solver)(physics.G, softening=physics.gravity, dim=3,
+                                                                precision=physics.gravity_precision,
+                                                                capacity=capacity)
         # u is integrated unless a relaxation holds it (Physics.fixed_temperature / fixed_energy)
         self.evolve_energy = physics.hydro and not physics.holds_energy
         self.state_fields = ("x", "v", "u") if self.evolve_energy else ("x", "v")

@@ -454,3 +454,14 @@ def test_target_subset(mode):
 def test_rejects_unknown_precision():
     with pytest.raises(ValueError, match="gravity_precision"):
         DirectGravity(1.0, precision="f16")
+
+
+def test_solver_registry_and_interface():
+    """The one registered solver implements the interface; Physics names the allowed solvers."""
+    from taichi_sph import gravity
+    from taichi_sph.physics import Physics
+
+    assert gravity.NAMES == ("direct",) and issubclass(gravity.solver_class("direct"), gravity.GravitySolver)
+    assert gravity.SOLVERS == {"direct": DirectGravity}
+    with pytest.raises(ValueError, match="gravity_solver='tree': allowed values are direct"):
+        Physics(dim=3, hydro=False, gravity="cubic_spline", gravity_solver="tree")

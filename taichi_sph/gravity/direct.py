@@ -65,6 +65,7 @@ import taichi as ti
 
 from .. import backend
 from ..reduce import BlockSum
+from .base import GravitySolver
 from .softening import get_softening
 
 __all__ = ["DirectGravity", "PRECISIONS", "potential_energy", "direct_sum_numpy"]
@@ -118,8 +119,8 @@ def _spread_bits(v):
 
 
 @ti.data_oriented
-class DirectGravity:
-    """All-pairs softened self-gravity.
+class DirectGravity(GravitySolver):
+    """All-pairs softened self-gravity (the :class:`~taichi_sph.gravity.base.GravitySolver` interface).
 
     Parameters
     ----------
