@@ -238,9 +238,7 @@ def hydrostatic_profile(mass_kg: float, core_fraction: float, core_material="iro
     n_shells : RK4 steps / output nodes (besides the duplicated boundary), in [100, 200000].
     tables : folder of the EOS tables (default: WoMa's data folder).
     """
-    from scipy.optimize import brentq
-
-    from ..eos import TableMaterial, material, temperature as eos_temperature
+    from ..eos import TableMaterial, material
 
     _check_positive("mass_kg", mass_kg, "> 0 kg")
     if core_fraction is None or not np.isfinite(core_fraction) or not 0.0 <= core_fraction < 1.0:
@@ -264,104 +262,126 @@ def hydrostatic_profile(mass_kg: float, core_fraction: float, core_material="iro
     mantle = _LayerEOS(mantle_m, temperature_K, specific_energy, P_s, tables)
     core = _LayerEOS(core_m, temperature_K, specific_energy, P_s, tables) if fc > 0 else None
 
-    # Layers from the surface inward: (eos, x_top, x_bottom, steps).
-    x_c = fc ** (1.0 / 3.0)
-    if core is None:
-        layers = [(mantle, 1.0, 0.0, n_shells)]
-    else:
-        n_core = min(max(20, int(round(n_shells * x_c))), n_shells - 20)
-        layers = [(mantle, 1.0, x_c, n_shells - n_core), (core, x_c, 0.0, n_core)]
+    layers = _layers(mantle, core, fc, n_shells)
+    # the uncompressed volume sum(M_layer/rho0) brackets the radius (module docstring)
+    V0 = (fc * M / core.rho0 if fc > 0 else 0.0) + (1 - fc) * M / mantle.rho0
+    residual, nodes = _shoot_radius(layers, M, P_s, V0)
+    return _profile_from_nodes(nodes, residual, M, fc, core_m, mantle_m, temperature_K, specific_energy, tables)
 
+
+def _layers(mantle, core, fc, n_shells):
+    """The layers from the surface inward: (eos, x_top, x_bottom, RK4 steps), the steps split in
+    proportion to each layer's range of x = (m/M)^(1/3)."""
+    if core is None:
+        return [(mantle, 1.0, 0.0, n_shells)]
+    x_c = fc ** (1.0 / 3.0)
+    n_core = min(max(20, int(round(n_shells * x_c))), n_shells - 20)
+    return [(mantle, 1.0, x_c, n_shells - n_core), (core, x_c, 0.0, n_core)]
+
+
+def _integrate_inward(R, layers, M, P_s, record=False):
+    """RK4 of eq. (2) from x = 1 (s = R^3, P = P_s) down to the first node x_1 = |h|
+    above the centre, then closes with the central ball (see below).
+
+    Residual (dimensionless, continuous and increasing in R):
+    ``(s(x_1) - s_ball)/R^3`` with ``s_ball = 3 M x_1^3/(4 pi rho(P(x_1)))`` the r^3
+    that the remaining mass M x_1^3 needs at uniform density; if s reaches 0 at some
+    x* > x_1 first, ``-3 M x*^3/(4 pi rho)/R^3``.  At the root the central node is
+    r = 0, m = 0, with the uniform-sphere pressure P(0) = P(x_1) + (2 pi/3) G rho^2 r_1^2
+    (error O(x_1^4), far below the RK4 error).  ``layers``: (eos, x_top, x_bottom, steps) from the
+    surface inward; ``P_s``: the surface pressure.  Returns (residual, nodes or None).
+    """
     K1 = 9.0 * M / (4.0 * math.pi)  # ds/dx = K1 x^2 / rho        (eq. 2)
     K2 = 3.0 * G_SI * M * M / (4.0 * math.pi)  # dP/dx = -K2 x^5 / s^(4/3)   (eq. 2)
-
-    def integrate(R, record=False):
-        """RK4 of eq. (2) from x = 1 (s = R^3, P = 0) down to the first node x_1 = |h|
-        above the centre, then closes with the central ball (see below).
-
-        Residual (dimensionless, continuous and increasing in R):
-        ``(s(x_1) - s_ball)/R^3`` with ``s_ball = 3 M x_1^3/(4 pi rho(P(x_1)))`` the r^3
-        that the remaining mass M x_1^3 needs at uniform density; if s reaches 0 at some
-        x* > x_1 first, ``-3 M x*^3/(4 pi rho)/R^3``.  At the root the central node is
-        r = 0, m = 0, with the uniform-sphere pressure P(0) = P(x_1) + (2 pi/3) G rho^2 r_1^2
-        (error O(x_1^4), far below the RK4 error).
-        """
-        s = R ** 3
-        P = P_s
-        nodes = []
-        R3 = R ** 3
-        for li, (eos, xa, xb, nsteps) in enumerate(layers):
-            h = (xb - xa) / nsteps  # negative
-            rho_of = eos.rho_of_P
-            innermost = li == len(layers) - 1
-            if record:
-                nodes.append((eos, xa, s, P))
-            for k in range(nsteps - 1 if innermost else nsteps):
-                x = xa + k * h
-                rho1 = rho_of(P)
-                k1s = K1 * x * x / rho1
-                k1p = -K2 * x ** 5 / s ** (4.0 / 3.0)
-                xm = x + 0.5 * h
-                s2 = s + 0.5 * h * k1s
-                p2 = P + 0.5 * h * k1p
-                ok = s2 > 0
-                if ok:
-                    k2s = K1 * xm * xm / rho_of(p2)
-                    k2p = -K2 * xm ** 5 / s2 ** (4.0 / 3.0)
-                    s3 = s + 0.5 * h * k2s
-                    p3 = P + 0.5 * h * k2p
-                    ok = s3 > 0
-                if ok:
-                    k3s = K1 * xm * xm / rho_of(p3)
-                    k3p = -K2 * xm ** 5 / s3 ** (4.0 / 3.0)
-                    s4 = s + h * k3s
-                    p4 = P + h * k3p
-                    ok = s4 > 0
-                if ok:
-                    xe = x + h
-                    k4s = K1 * xe * xe / rho_of(p4)
-                    k4p = -K2 * xe ** 5 / s4 ** (4.0 / 3.0)
-                    s_new = s + h / 6.0 * (k1s + 2 * k2s + 2 * k3s + k4s)
-                    ok = s_new > 0
-                if not ok:
-                    # s reaches 0 inside this step: linear estimate of x* from the step start.
-                    x_star = max(x - s / k1s, 0.0)
-                    return -3.0 * M * x_star ** 3 / (4.0 * math.pi * rho1) / R3, None
-                P = P + h / 6.0 * (k1p + 2 * k2p + 2 * k3p + k4p)
-                s = s_new
-                if record:
-                    nodes.append((eos, x + h, s, P))
-        # Central ball of mass M x_1^3 (x_1 = the last node reached).
-        x1 = xb - h
-        rho1 = layers[-1][0].rho_of_P(P)
-        s_ball = 3.0 * M * x1 ** 3 / (4.0 * math.pi * rho1)
+    s = R ** 3
+    P = P_s
+    nodes = []
+    R3 = R ** 3
+    for li, (eos, xa, xb, nsteps) in enumerate(layers):
+        h = (xb - xa) / nsteps  # negative
+        rho_of = eos.rho_of_P
+        innermost = li == len(layers) - 1
         if record:
-            P0 = P + (2.0 * math.pi / 3.0) * G_SI * rho1 * rho1 * s ** (2.0 / 3.0)
-            nodes.append((layers[-1][0], 0.0, 0.0, P0))
-        return (s - s_ball) / R3, nodes
+            nodes.append((eos, xa, s, P))
+        for k in range(nsteps - 1 if innermost else nsteps):
+            x = xa + k * h
+            rho1 = rho_of(P)
+            k1s = K1 * x * x / rho1
+            k1p = -K2 * x ** 5 / s ** (4.0 / 3.0)
+            xm = x + 0.5 * h
+            s2 = s + 0.5 * h * k1s
+            p2 = P + 0.5 * h * k1p
+            ok = s2 > 0
+            if ok:
+                k2s = K1 * xm * xm / rho_of(p2)
+                k2p = -K2 * xm ** 5 / s2 ** (4.0 / 3.0)
+                s3 = s + 0.5 * h * k2s
+                p3 = P + 0.5 * h * k2p
+                ok = s3 > 0
+            if ok:
+                k3s = K1 * xm * xm / rho_of(p3)
+                k3p = -K2 * xm ** 5 / s3 ** (4.0 / 3.0)
+                s4 = s + h * k3s
+                p4 = P + h * k3p
+                ok = s4 > 0
+            if ok:
+                xe = x + h
+                k4s = K1 * xe * xe / rho_of(p4)
+                k4p = -K2 * xe ** 5 / s4 ** (4.0 / 3.0)
+                s_new = s + h / 6.0 * (k1s + 2 * k2s + 2 * k3s + k4s)
+                ok = s_new > 0
+            if not ok:
+                # s reaches 0 inside this step: linear estimate of x* from the step start.
+                x_star = max(x - s / k1s, 0.0)
+                return -3.0 * M * x_star ** 3 / (4.0 * math.pi * rho1) / R3, None
+            P = P + h / 6.0 * (k1p + 2 * k2p + 2 * k3p + k4p)
+            s = s_new
+            if record:
+                nodes.append((eos, x + h, s, P))
+    # Central ball of mass M x_1^3 (x_1 = the last node reached).
+    x1 = xb - h
+    rho1 = layers[-1][0].rho_of_P(P)
+    s_ball = 3.0 * M * x1 ** 3 / (4.0 * math.pi * rho1)
+    if record:
+        P0 = P + (2.0 * math.pi / 3.0) * G_SI * rho1 * rho1 * s ** (2.0 / 3.0)
+        nodes.append((layers[-1][0], 0.0, 0.0, P0))
+    return (s - s_ball) / R3, nodes
 
-    # Bracket R around the uncompressed estimate sum(M_layer/rho0) (always compressed,
-    # so the true R is smaller; thermal expansion can make it larger).
-    V0 = (fc * M / core.rho0 if fc > 0 else 0.0) + (1 - fc) * M / mantle.rho0
+
+def _shoot_radius(layers, M, P_s, V0):
+    """The radius R at which the mass runs out exactly at the centre (Brent's method on the residual
+    of :func:`_integrate_inward`), bracketed around the uncompressed radius of volume ``V0``
+    (always compressed, so the true R is smaller; thermal expansion can make it larger).
+    Returns (residual, nodes) at the root."""
+    from scipy.optimize import brentq
+
     R0 = (3.0 * V0 / (4.0 * math.pi)) ** (1.0 / 3.0)
     lo, hi = 0.6 * R0, 1.5 * R0
     for _ in range(40):
-        if integrate(lo)[0] < 0:
+        if _integrate_inward(lo, layers, M, P_s)[0] < 0:
             break
         lo *= 0.7
     else:  # pragma: no cover
         raise RuntimeError("hydrostatic_profile: could not bracket the radius from below")
     for _ in range(40):
-        if integrate(hi)[0] > 0:
+        if _integrate_inward(hi, layers, M, P_s)[0] > 0:
             break
         hi *= 1.4
     else:  # pragma: no cover
         raise RuntimeError("hydrostatic_profile: could not bracket the radius from above")
-    R = brentq(lambda r: integrate(r)[0], lo, hi, xtol=1e-13 * R0, rtol=1e-15, maxiter=200)
-    residual, nodes = integrate(R, record=True)
+    R = brentq(lambda r: _integrate_inward(r, layers, M, P_s)[0], lo, hi, xtol=1e-13 * R0, rtol=1e-15, maxiter=200)
+    residual, nodes = _integrate_inward(R, layers, M, P_s, record=True)
     if nodes is None or abs(residual) > 1e-9:  # pragma: no cover - smooth residual
         raise RuntimeError(f"hydrostatic_profile: shooting did not converge ({residual})")
+    return residual, nodes
 
+
+def _profile_from_nodes(nodes, residual, M, fc, core_m, mantle_m, temperature_K, specific_energy, tables):
+    """The :class:`PlanetProfile` of the integration's nodes (surface -> centre): each node's rho, u,
+    T and material from its layer's EOS."""
+    from ..eos import temperature as eos_temperature
+
+    x_c = fc ** (1.0 / 3.0)
     nodes = nodes[::-1]  # centre -> surface
     x = np.array([nd[1] for nd in nodes])
     s = np.array([nd[2] for nd in nodes])
@@ -380,13 +400,13 @@ def hydrostatic_profile(mass_kg: float, core_fraction: float, core_material="iro
         mat[sel] = eos.m.mat_id
         if P[sel].max() > eos.P_max:
             raise ValueError(
-                f"mass_kg={mass_kg!r}: the pressure in the {eos.m.name} layer "
+                f"mass_kg={M!r}: the pressure in the {eos.m.name} layer "
                 f"({P[sel].max():.3g} Pa) exceeds the EOS range ({eos.rho_tab[-1]:.4g} kg/m^3); "
                 "allowed masses are those whose layers stay below that compression")
     m_enc = M * x ** 3
     m_enc[-1] = M
-    core_radius = float(r[mat == core_m.mat_id].max()) if core is not None else 0.0
-    if core is not None and core_m.mat_id == mantle_m.mat_id:
+    core_radius = float(r[mat == core_m.mat_id].max()) if fc > 0 else 0.0
+    if fc > 0 and core_m.mat_id == mantle_m.mat_id:
         core_radius = float(np.cbrt(s[np.argmin(np.abs(x - x_c))]))
     return PlanetProfile(
         r=r, rho=rho, P=P, u=u, m_enclosed=m_enc, material=mat, T=T, mass=M,
