@@ -356,20 +356,19 @@ def _shoot_radius(layers, M, P_s, V0):
     from scipy.optimize import brentq
 
     R0 = (3.0 * V0 / (4.0 * math.pi)) ** (1.0 / 3.0)
-    lo, hi = 0.6 * R0, 1.5 * R0
-    for _ in range(40):
-        if _integrate_inward(lo, layers, M, P_s)[0] < 0:
-            break
-        lo *= 0.7
-    else:  # pragma: no cover
-        raise RuntimeError("hydrostatic_profile: could not bracket the radius from below")
-    for _ in range(40):
-        if _integrate_inward(hi, layers, M, P_s)[0] > 0:
-            break
-        hi *= 1.4
-    else:  # pragma: no cover
-        raise RuntimeError("hydrostatic_profile: could not bracket the radius from above")
-    R = brentq(lambda r: _integrate_inward(r, layers, M, P_s)[0], lo, hi, xtol=1e-13 * R0, rtol=1e-15, maxiter=200)
+
+    def residual_at(R):
+        return _integrate_inward(R, layers, M, P_s)[0]
+
+    def widen(R, factor, sign, side):  # until the residual has the sign of that side of the root
+        for _ in range(40):
+            if sign * residual_at(R) > 0:
+                return R
+            R *= factor
+        raise RuntimeError(f"hydrostatic_profile: could not bracket the radius from {side}")  # pragma: no cover
+
+    lo, hi = widen(0.6 * R0, 0.7, -1, "below"), widen(1.5 * R0, 1.4, 1, "above")
+    R = brentq(residual_at, lo, hi, xtol=1e-13 * R0, rtol=1e-15, maxiter=200)
     residual, nodes = _integrate_inward(R, layers, M, P_s, record=True)
     if nodes is None or abs(residual) > 1e-9:  # pragma: no cover - smooth residual
         raise RuntimeError(f"hydrostatic_profile: shooting did not converge ({residual})")
