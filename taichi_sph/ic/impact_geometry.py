@@ -305,96 +305,9 @@ class ImpactGeometry:
 # Main entry
 # ---------------------------------------------------------------------------
 
-def impact_initial_conditions(M_t, M_i, R_t, R_i, *, v_contact=None, v_inf=None,
-                              v_contact_over_vesc=None, b=None, angle_deg=None, L_orbit=None,
-                              t_before=None, d_start=None, G) -> ImpactGeometry:
-    """Start positions and velocities (COM frame) that make two spheres touch as asked.
-
-    Parameters (any consistent units; ``G`` in the same units):
-      M_t, M_i : masses (> 0); R_t, R_i : radii (> 0).
-      Speed, exactly one of: ``v_contact`` (relative speed at contact, > 0), ``v_inf``
-      (speed at infinity, >= 0; v_contact^2 = v_inf^2 + v_esc^2) or
-      ``v_contact_over_vesc`` (> 0; v_esc of eq. (2)).  v_contact < v_esc is an elliptic
-      (bound) encounter.
-      Angle, exactly one of: ``b`` (sin of the impact angle, 0 <= b < 1),
-      ``angle_deg`` (0 <= angle < 90) or ``L_orbit`` (the orbital angular momentum
-      about the centre of mass, mu_red d_c v_contact b, which fixes b).
-      Start, exactly one of: ``t_before`` (> 0, time before contact) or ``d_start``
-      (initial separation of the centres, > R_t + R_i; for bound orbits <= apoapsis).
-
-    Returns an :class:`ImpactGeometry`.  Raises ValueError naming the bad argument.
-    See the module docstring for the equations and sources.
-    """
-    M_t = _positive("M_t", M_t)
-    M_i = _positive("M_i", M_i)
-    R_t = _positive("R_t", R_t)
-    R_i = _positive("R_i", R_i)
-    G = _positive("G", G)
-    M = M_t + M_i
-    mu = G * M
-    sqrt_mu = math.sqrt(mu)
-    d_c = R_t + R_i
-    v_esc = math.sqrt(2.0 * mu / d_c)  # eq. (2)
-
-    # --- speed at contact and energy, eq. (3) ---
-    which, value = _exactly_one(v_contact=v_contact, v_inf=v_inf,
-                                v_contact_over_vesc=v_contact_over_vesc)
-    if which == "v_contact":
-        vc = _positive("v_contact", value)
-        k2 = (vc / v_esc) ** 2
-        # snap round-off away from the parabola (v_contact = v_esc to ~1e-14)
-        eps = 0.0 if abs(k2 - 1.0) < 1e-13 else 0.5 * (vc * vc - v_esc * v_esc)
-    elif which == "v_inf":
-        vi = _finite("v_inf", value)
-        if vi < 0.0:
-            raise ValueError(f"v_inf must be >= 0, got {value!r}")
-        eps = 0.5 * vi * vi
-        vc = math.sqrt(vi * vi + v_esc * v_esc)
-    else:
-        k = _positive("v_contact_over_vesc", value)
-        eps = 0.5 * v_esc * v_esc * (k * k - 1.0)
-        vc = k * v_esc
-    if eps == 0.0:
-        vc = v_esc
-    alpha = -2.0 * eps / mu  # 1/a
-
-    # --- impact angle ---
-    which, value = _exactly_one(b=b, angle_deg=angle_deg, L_orbit=L_orbit)
-    if which == "L_orbit":  # L = mu_red |r x v| = mu_red d_c v_c sin(theta) at contact
-        L_max = M_t * M_i / M * d_c * vc
-        lo = _finite("L_orbit", value)
-        if not 0.0 <= lo < L_max:
-            raise ValueError(f"L_orbit={value!r}: allowed [0, {L_max!r}) for these bodies and speed "
-                             "(a grazing contact carries the most)")
-        which, value = "b", lo / L_max
-    if which == "b":
-        bb = _finite("b", value)
-        if not 0.0 <= bb < 1.0:
-            raise ValueError(f"b must be in [0, 1), got {value!r}")
-        sin_t, cos_t = bb, math.sqrt(1.0 - bb * bb)
-        ang = math.degrees(math.asin(bb))
-    else:
-        ang = _finite("angle_deg", value)
-        if not 0.0 <= ang < 90.0:
-            raise ValueError(f"angle_deg must be in [0, 90), got {value!r}")
-        th = math.radians(ang)
-        sin_t, cos_t = math.sin(th), math.cos(th)
-        bb = sin_t
-
-    which_start, start_value = _exactly_one(t_before=t_before, d_start=d_start)
-
-    # --- contact state in the orbital plane (before the final rotation) ---
-    # r along +x, approaching (v . r < 0), counter-clockwise so that h = x v_y > 0.
-    r0_vec = np.array([d_c, 0.0, 0.0])
-    v0_vec = vc * np.array([-cos_t, sin_t, 0.0])
-    sigma0 = -d_c * vc * cos_t / sqrt_mu  # r0 . v0 / sqrt(mu) < 0
-
-    # --- conic elements h, e, q, a (Murray & Dermott 1999 ch. 2; Battin 1999 ch. 3) ---
-    h = d_c * vc * sin_t
-    ecc = math.sqrt(max(0.0, 1.0 + 2.0 * eps * h * h / (mu * mu)))
-    q = h * h / (mu * (1.0 + ecc))
-    a = math.inf if eps == 0.0 else -mu / (2.0 * eps)
-
+def _start_anomaly(which_start, start_value, *, d_c, sigma0, alpha, mu, sqrt_mu, eps, a, ecc):
+    """(chi, dt, t_before): the universal anomaly and time from contact back to the start, from
+    ``t_before`` or ``d_start`` (the one given), on the orbit through the contact state."""
     # --- the range of chi (backwards from contact) on which the bodies stay apart ---
     if eps < 0.0:
         # Kepler's equation at contact (Murray & Dermott 1999 ch. 2, in the form
@@ -448,7 +361,105 @@ def impact_initial_conditions(M_t, M_i, R_t, R_i, *, v_contact=None, v_inf=None,
                          maxiter=500)
         dt = _universal_time(chi, d_c, sigma0, alpha, sqrt_mu)
         tb = -dt
+    return chi, dt, tb
 
+
+def _contact_speed(v_esc, **speed):
+    """(v_contact, specific orbital energy eps) from exactly one of ``v_contact``, ``v_inf`` or
+    ``v_contact_over_vesc`` (eq. 3: v_contact^2 = v_inf^2 + v_esc^2 = v_esc^2 + 2 eps)."""
+    which, value = _exactly_one(**speed)
+    if which == "v_contact":
+        vc = _positive("v_contact", value)
+        k2 = (vc / v_esc) ** 2
+        # snap round-off away from the parabola (v_contact = v_esc to ~1e-14)
+        eps = 0.0 if abs(k2 - 1.0) < 1e-13 else 0.5 * (vc * vc - v_esc * v_esc)
+    elif which == "v_inf":
+        vi = _finite("v_inf", value)
+        if vi < 0.0:
+            raise ValueError(f"v_inf must be >= 0, got {value!r}")
+        eps = 0.5 * vi * vi
+        vc = math.sqrt(vi * vi + v_esc * v_esc)
+    else:
+        k = _positive("v_contact_over_vesc", value)
+        eps = 0.5 * v_esc * v_esc * (k * k - 1.0)
+        vc = k * v_esc
+    if eps == 0.0:
+        vc = v_esc
+    return vc, eps
+
+
+def _impact_angle(L_max, **angle):
+    """(b, angle in degrees, sin, cos) of the impact angle at contact from exactly one of ``b``,
+    ``angle_deg`` or ``L_orbit`` (= L_max b, L_max = mu_red d_c v_contact: a grazing contact)."""
+    which, value = _exactly_one(**angle)
+    if which == "L_orbit":  # L = mu_red |r x v| = mu_red d_c v_c sin(theta) at contact
+        lo = _finite("L_orbit", value)
+        if not 0.0 <= lo < L_max:
+            raise ValueError(f"L_orbit={value!r}: allowed [0, {L_max!r}) for these bodies and speed "
+                             "(a grazing contact carries the most)")
+        which, value = "b", lo / L_max
+    if which == "b":
+        bb = _finite("b", value)
+        if not 0.0 <= bb < 1.0:
+            raise ValueError(f"b must be in [0, 1), got {value!r}")
+        return bb, math.degrees(math.asin(bb)), bb, math.sqrt(1.0 - bb * bb)
+    ang = _finite("angle_deg", value)
+    if not 0.0 <= ang < 90.0:
+        raise ValueError(f"angle_deg must be in [0, 90), got {value!r}")
+    th = math.radians(ang)
+    return math.sin(th), ang, math.sin(th), math.cos(th)
+
+
+def impact_initial_conditions(M_t, M_i, R_t, R_i, *, v_contact=None, v_inf=None,
+                              v_contact_over_vesc=None, b=None, angle_deg=None, L_orbit=None,
+                              t_before=None, d_start=None, G) -> ImpactGeometry:
+    """Start positions and velocities (COM frame) that make two spheres touch as asked.
+
+    Parameters (any consistent units; ``G`` in the same units):
+      M_t, M_i : masses (> 0); R_t, R_i : radii (> 0).
+      Speed, exactly one of: ``v_contact`` (relative speed at contact, > 0), ``v_inf``
+      (speed at infinity, >= 0; v_contact^2 = v_inf^2 + v_esc^2) or
+      ``v_contact_over_vesc`` (> 0; v_esc of eq. (2)).  v_contact < v_esc is an elliptic
+      (bound) encounter.
+      Angle, exactly one of: ``b`` (sin of the impact angle, 0 <= b < 1),
+      ``angle_deg`` (0 <= angle < 90) or ``L_orbit`` (the orbital angular momentum
+      about the centre of mass, mu_red d_c v_contact b, which fixes b).
+      Start, exactly one of: ``t_before`` (> 0, time before contact) or ``d_start``
+      (initial separation of the centres, > R_t + R_i; for bound orbits <= apoapsis).
+
+    Returns an :class:`ImpactGeometry`.  Raises ValueError naming the bad argument.
+    See the module docstring for the equations and sources.
+    """
+    M_t = _positive("M_t", M_t)
+    M_i = _positive("M_i", M_i)
+    R_t = _positive("R_t", R_t)
+    R_i = _positive("R_i", R_i)
+    G = _positive("G", G)
+    M = M_t + M_i
+    mu = G * M
+    sqrt_mu = math.sqrt(mu)
+    d_c = R_t + R_i
+    v_esc = math.sqrt(2.0 * mu / d_c)  # eq. (2)
+
+    vc, eps = _contact_speed(v_esc, v_contact=v_contact, v_inf=v_inf, v_contact_over_vesc=v_contact_over_vesc)
+    alpha = -2.0 * eps / mu  # 1/a
+    bb, ang, sin_t, cos_t = _impact_angle(M_t * M_i / M * d_c * vc, b=b, angle_deg=angle_deg, L_orbit=L_orbit)
+    which_start, start_value = _exactly_one(t_before=t_before, d_start=d_start)
+
+    # --- contact state in the orbital plane (before the final rotation) ---
+    # r along +x, approaching (v . r < 0), counter-clockwise so that h = x v_y > 0.
+    r0_vec = np.array([d_c, 0.0, 0.0])
+    v0_vec = vc * np.array([-cos_t, sin_t, 0.0])
+    sigma0 = -d_c * vc * cos_t / sqrt_mu  # r0 . v0 / sqrt(mu) < 0
+
+    # --- conic elements h, e, q, a (Murray & Dermott 1999 ch. 2; Battin 1999 ch. 3) ---
+    h = d_c * vc * sin_t
+    ecc = math.sqrt(max(0.0, 1.0 + 2.0 * eps * h * h / (mu * mu)))
+    q = h * h / (mu * (1.0 + ecc))
+    a = math.inf if eps == 0.0 else -mu / (2.0 * eps)
+
+    chi, dt, tb = _start_anomaly(which_start, start_value, d_c=d_c, sigma0=sigma0, alpha=alpha, mu=mu,
+                                 sqrt_mu=sqrt_mu, eps=eps, a=a, ecc=ecc)
     r_vec, v_vec = _propagate(r0_vec, v0_vec, chi, dt, alpha, sqrt_mu)
 
     # --- rotate the plane so that the start velocity points along -x ---
