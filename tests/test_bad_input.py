@@ -311,22 +311,24 @@ def test_ic_material_ids_follow_swift(tmp_path):
 
 
 def test_ctrl_c_while_taichi_loads_is_quiet():
-    """SIGINT from 0.3 s after start, while the CLI imports Taichi (about a second): exit 130, one
-    line, no traceback. The signal is repeated every 0.1 s until the process ends, as a user
-    presses Ctrl-C: one that lands while Taichi's native library installs its own signal handlers
-    is lost (measured: about one start in six), never mishandled."""
+    """SIGINT 0.3 s after start lands while the CLI imports Taichi (about a second): exit 130,
+    one line, no traceback. A signal that lands while Taichi's native library installs its own
+    handlers is lost (the command then completes: rc 0, measured about one start in six), so a
+    start whose signal was lost is tried again, up to five starts; none may print a traceback."""
     import signal
     import subprocess
     import time
 
     from test_cli import CLI
 
-    proc = subprocess.Popen([*CLI, "scenes"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(0.3)
-    while proc.poll() is None:
+    for _ in range(5):
+        proc = subprocess.Popen([*CLI, "scenes"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(0.3)
         proc.send_signal(signal.SIGINT)
-        time.sleep(0.1)
-    out, err = proc.communicate(timeout=60)
+        out, err = proc.communicate(timeout=60)
+        assert "Traceback" not in err, err
+        if proc.returncode != 0:
+            break
     assert "Traceback" not in err, err
     assert proc.returncode == 130, (proc.returncode, err)
     assert "interrupted" in err
