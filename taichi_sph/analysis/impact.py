@@ -488,7 +488,7 @@ def disk_vapour_fraction(labels, mass, material, rho, u, tables: str | None = No
     particles that have one; NaN if none) and ``disk_vapour_coverage`` (their share of the
     disk's mass).
     """
-    from taichi_sph.eos import TableMaterial, host_table, material as lookup, vapour_fraction
+    from taichi_sph.eos import TableMaterial, host_table, vapour_fraction
     from taichi_sph.eos.materials import BY_ID
 
     labels, mass, material = np.asarray(labels), np.asarray(mass, float), np.asarray(material)
@@ -497,7 +497,7 @@ def disk_vapour_fraction(labels, mass, material, rho, u, tables: str | None = No
     vapour = covered = 0.0
     for mat_id in np.unique(material[disk]):
         m = BY_ID.get(int(mat_id))
-        if not isinstance(m, TableMaterial) or host_table(lookup(m.mat_id), tables).tables[0].dome is None:
+        if not isinstance(m, TableMaterial) or host_table(m, tables).tables[0].dome is None:
             continue
         sel = disk & (material == mat_id)
         x = vapour_fraction(m.mat_id, np.asarray(rho)[sel], np.asarray(u)[sel], tables=tables)

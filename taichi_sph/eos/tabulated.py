@@ -58,7 +58,7 @@ import numpy as np
 import taichi as ti
 
 from .base import PlanetaryEOS
-from .materials import TableMaterial, material as lookup_material, select
+from .materials import TableMaterial, select
 
 #: u is floored at this fraction of the table's smallest positive u (so log u exists).
 U_FLOOR_FRACTION = 1e-3
@@ -279,10 +279,6 @@ class Tabulated(PlanetaryEOS):
                              "P, c in log where positive, T in log, s linear",
             "clamped": self.clamp_counts(),
         }
-
-    def table(self, mat) -> Table:
-        """The prepared table of material ``mat`` (name or id)."""
-        return self.tables[self.material_ids.index(lookup_material(mat).mat_id)]
 
     # ------------------------------------------------------------------ Taichi side
     @ti.func
