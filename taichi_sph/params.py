@@ -76,6 +76,7 @@ GRAVITY_PRECISIONS = ("mixed", "f64")
 
 #: How steps are chosen: one for all particles, or each its own power-of-two bin (integrators/leapfrog_bins.py).
 TIMESTEPS = ("global", "individual")
+COURANT_FORMS = ("monaghan", "signal_velocity")  # hydro.sph.SPHHydro.courant_dt
 
 
 def gravity_precision(default="mixed"):
@@ -92,9 +93,13 @@ def eos_tables() -> Param:
                  "folder, from pip install -e '.[tables]')", kind=str)
 
 
-def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravity=False, timestep="global"):
+def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravity=False, timestep="global",
+             courant=None):
+    """The numerical parameters of a scene; ``courant=(form, C)`` also exposes the hydro time-step
+    limit (else the Physics default, Monaghan's form with C = 0.3)."""
     return [
         *([gravity_precision()] if gravity else []),
+        *(courant_params(*courant) if courant else []),
         Param("integrator", integrator, "time integrator", choices=integrators.NAMES, kind=str),
         Param("timestep", timestep, "global (one step for all) or individual (power-of-two time bins; leapfrog)",
               choices=TIMESTEPS, kind=str),
@@ -102,6 +107,16 @@ def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravi
         Param("n_snapshots", n_snapshots, "snapshots written after the initial one", low=1, high=10000, kind=int),
         Param("rtol", 1e-6, "relative tolerance of the adaptive integrators (rkf12, rkf45, auto)", low=1e-14, high=1.0),
         Param("atol", 1e-9, "absolute tolerance (in units of the state's typical scales)", low=0.0, high=1.0),
+    ]
+
+
+def courant_params(form, value):
+    return [
+        Param("courant_form", form, "hydro time-step limit: monaghan, dt = C h / (c + 1.2 (alpha c + beta max mu)); "
+              "signal_velocity, dt = 2 C H / max v_sig (SWIFT's, H the kernel support)", choices=COURANT_FORMS,
+              kind=str),
+        Param("courant", value, "C of the hydro time-step limit (SWIFT's CFL_condition with signal_velocity)",
+              low=1e-3, high=1.0),
     ]
 
 
@@ -123,11 +138,12 @@ def viscosity(p: dict):
 
 
 def integration(p: dict) -> dict:
-    """The Physics keywords of the numerics (integrator, tolerances, gravity precision where the
-    scene has it), from parameters made by :func:`numerics`."""
+    """The Physics keywords of the numerics (integrator, tolerances; gravity precision and the
+    Courant limit where the scene has them), from parameters made by :func:`numerics`."""
     out = {"integrator": p["integrator"], "rtol": p["rtol"], "atol": p["atol"], "timestep": p["timestep"]}
-    if "gravity_precision" in p:
-        out["gravity_precision"] = p["gravity_precision"]
+    for key in ("gravity_precision", "courant_form", "courant"):
+        if key in p:
+            out[key] = p[key]
     return out
 
 

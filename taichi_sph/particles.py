@@ -43,7 +43,7 @@ FIELD_SPECS = {
         FieldSpec("omega", doc="grad-h correction factor Omega (Price 2012 eq. 12)"),
         FieldSpec("divv", doc="velocity divergence"),
         FieldSpec("curlv", doc="magnitude of the velocity curl"),
-        FieldSpec("vsig", doc="max |mu_ij| of the artificial viscosity (Courant condition)"),
+        FieldSpec("vsig", doc="the Courant condition's speed: max |mu_ij| or max v_sig,ij (SPHHydro.courant_dt)"),
         FieldSpec("dt_i", doc="the particle's own time-step limit"),
         FieldSpec("n_ngb", integer=True, doc="neighbour count"),
         FieldSpec("mat", integer=True, doc="material id (SWIFT numbering)"),

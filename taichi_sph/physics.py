@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from .eos.base import EquationOfState
 from .gravity import NAMES as GRAVITY_SOLVERS
 from .hydro.viscosity import Viscosity
-from .params import TIMESTEPS
+from .params import COURANT_FORMS, TIMESTEPS
 
 
 @dataclass
@@ -30,7 +30,8 @@ class Physics:
     h_max: float = math.inf  # smoothing-length cap (internal units)
     integrator: str = "leapfrog"
     timestep: str = "global"  # "global": one step for all; "individual": power-of-two time bins (leapfrog, hydro)
-    courant: float = 0.3  # C in dt <= C h / v_signal (Monaghan 1992)
+    courant: float = 0.3  # C of the hydro limit (SPHHydro.courant_dt)
+    courant_form: str = "monaghan"  # "monaghan" (Monaghan 1992) or "signal_velocity" (SWIFT's CFL condition)
     accel_factor: float = 0.3  # dt <= accel_factor sqrt(h / |a|)
     dt_min: float = 0.0  # a step below this floor stops the run (internal time units)
     dt_max: float = math.inf  # a cap on the global step (internal time units)
@@ -60,6 +61,8 @@ class Physics:
             raise ValueError(f"gravity needs dim=3 (got dim={self.dim})")
         if self.gravity and self.gravity_solver not in GRAVITY_SOLVERS:
             raise ValueError(f"gravity_solver={self.gravity_solver!r}: allowed values are {', '.join(GRAVITY_SOLVERS)}")
+        if self.courant_form not in COURANT_FORMS:
+            raise ValueError(f"courant_form={self.courant_form!r}: allowed values are {', '.join(COURANT_FORMS)}")
         if not 0.0 < self.courant <= 1.0:
             raise ValueError(f"courant={self.courant}: allowed range is (0, 1]")
         if not self.h_max > 0:

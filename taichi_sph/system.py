@@ -46,7 +46,7 @@ class System:
             self.hydro = SPHHydro(self.p, self.grid, self.kernel, physics.eos, physics.viscosity,
                                   eta=eta, h_max=physics.h_max, h_tol=self._h_tol(physics),
                                   fixed_temperature=physics.fixed_temperature, hold_energy=physics.holds_energy,
-                                  fixed_h=physics.fixed_h)
+                                  fixed_h=physics.fixed_h, courant_form=physics.courant_form)
             self.eta = eta
         if self.gravity_on:
             from .gravity import solver_class

@@ -107,9 +107,10 @@ def test_sod_3d_runs():
 ETA = 1.2
 
 
-def make_cloud(newton_iterations=None):
+def make_cloud(newton_iterations=None, courant_form="monaghan", courant=0.3):
     """1000 particles at random positions in a periodic unit box, random masses, velocities, energies;
-    the rates evaluated once (``newton_iterations``: the h solve's Newton steps before bisection)."""
+    the rates evaluated once (``newton_iterations``: the h solve's Newton steps before bisection;
+    ``courant_form``, ``courant``: the hydro time-step limit)."""
     rng = np.random.default_rng(2024)
     n = 1000
     m = rng.uniform(0.5, 1.5, n) / n
@@ -121,7 +122,8 @@ def make_cloud(newton_iterations=None):
         "u": rng.uniform(0.5, 2.0, n),
     }
     physics = ts.Physics(dim=3, eos=IdealGas(5.0 / 3.0), eta=ETA, box=(1.0, 1.0, 1.0),
-                         viscosity=ts.hydro.Viscosity(alpha=1.0, beta=2.0, balsara=True))
+                         viscosity=ts.hydro.Viscosity(alpha=1.0, beta=2.0, balsara=True),
+                         courant_form=courant_form, courant=courant)
     assert not physics.gravity
     sim = ts.Simulation(ts.Setup(physics=physics, particles=particles, t_end=0.1), progress=False)
     if newton_iterations is not None:
@@ -176,6 +178,51 @@ def test_cloud_density_matches_brute_force(cloud):
     f = np.where(q < 1, 1 - 1.5 * q**2 + 0.75 * q**3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0))
     rho = np.sum(m[None, :] * f, axis=1) / (np.pi * h**3)
     np.testing.assert_allclose(p["rho"], rho, rtol=1e-12)
+
+
+def _pair_table(p):
+    """Minimum-image separations, distances, the pairs within max(H_i, H_j) and v_ij . r_ij / r_ij."""
+    x, v, h = p["x"], p["v"], p["h"]
+    d = x[:, None, :] - x[None, :, :]
+    d -= np.round(d)
+    r = np.sqrt(np.sum(d * d, axis=-1))
+    near = (r > 0) & (r < 2.0 * np.maximum(h[:, None], h[None, :]))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.sum((v[:, None, :] - v[None, :, :]) * d, axis=-1) / r
+    return r, near, w
+
+
+def _accel_dt(p):
+    return 0.3 * np.sqrt(p["h"] / np.linalg.norm(p["a"], axis=1))
+
+
+def test_monaghan_courant_matches_brute_force(cloud):
+    """vsig_i = max over approaching neighbours of -mu_ij, mu_ij = h_ij w_ij r_ij / (r_ij^2 + 0.01 h_ij^2),
+    and dt_i = min(0.3 h / (c + 1.2 (alpha c + beta vsig)), 0.3 sqrt(h / |a|)) (Monaghan 1992)."""
+    sim, p = cloud
+    r, near, w = _pair_table(p)
+    hij = 0.5 * (p["h"][:, None] + p["h"][None, :])
+    mu = np.where(near & (w < 0), hij * w * r / (r * r + 0.01 * hij * hij), 0.0)
+    vsig = np.max(-mu, axis=1)
+    np.testing.assert_allclose(p["vsig"], vsig, rtol=1e-12, atol=1e-14)
+    sim.system.timestep()
+    c = p["cs"]
+    dt = np.minimum(0.3 * p["h"] / (c + 1.2 * (c + 2.0 * vsig)), _accel_dt(p))
+    np.testing.assert_allclose(sim.system.p.get("dt_i"), dt, rtol=1e-12)
+
+
+def test_signal_velocity_courant_matches_brute_force():
+    """SWIFT's CFL condition: vsig_i = max_j (c_i + c_j - 3 min(0, w_ij)) over the neighbours within
+    max(H_i, H_j), dt_i = min(2 C H_i / vsig_i, 0.3 sqrt(h / |a|)), H = 2h (cubic spline), C = 0.2."""
+    sim, p = make_cloud(courant_form="signal_velocity", courant=0.2)
+    r, near, w = _pair_table(p)
+    c = p["cs"]
+    vsig = np.max(np.where(near, c[:, None] + c[None, :] - 3.0 * np.minimum(w, 0.0), 0.0), axis=1)
+    assert np.all(vsig > 0)
+    np.testing.assert_allclose(p["vsig"], vsig, rtol=1e-12)
+    sim.system.timestep()
+    dt = np.minimum(2.0 * 0.2 * 2.0 * p["h"] / vsig, _accel_dt(p))
+    np.testing.assert_allclose(sim.system.p.get("dt_i"), dt, rtol=1e-12)
 
 
 def test_cloud_rates_deterministic(cloud):

@@ -337,3 +337,45 @@ def test_remnant_report_on_a_constructed_snapshot(tmp_path):
     assert r["mass_fraction_beyond_2R_E"] == pytest.approx(0.01, rel=1e-9)
     assert r["granite_bound_fraction"] == pytest.approx(0.99, rel=1e-9)
     assert r["max_density_kg_m3"] == pytest.approx(0.24 * PLANETARY.density, rel=1e-12)
+
+
+def test_given_potential_finds_the_same_planet(scene, result):
+    """A run's own potential (here the exact softened direct sum) seeds step 1 instead of the sampled
+    estimate: the same converged classification."""
+    pos, vel, mass, mat, org, _ = scene
+    d = pos[:, None, :] - pos[None, :, :]
+    inv = 1.0 / np.sqrt(np.einsum("ijk,ijk->ij", d, d) + 0.01**2)
+    np.fill_diagonal(inv, 0.0)
+    phi = -G * inv @ mass
+    r = classify(pos, vel, mass, G=G, material=mat, origin=org, potential=phi)
+    assert np.array_equal(r.labels, result.labels) and r.converged
+    assert r.disk_mass == result.disk_mass and r.largest_clump_mass == result.largest_clump_mass
+    with pytest.raises(ValueError, match="potential"):
+        classify(pos, vel, mass, G=G, potential=phi[:-1])
+
+
+def test_pair_sums_match_the_direct_loop():
+    """The blocked matrix-product pair sums (bound energy, sampled potential) equal an explicit
+    double loop, far from the origin too (positions are taken about the sources' mean)."""
+    from taichi_sph.analysis import impact
+
+    rng = np.random.default_rng(5)
+    pos = 100.0 + rng.normal(size=(300, 3))
+    vel = rng.normal(size=(300, 3))
+    m = rng.uniform(0.5, 1.5, 300)
+    eps = 0.05
+    pot = 0.0
+    for i in range(300):
+        for j in range(i + 1, 300):
+            pot -= G * m[i] * m[j] / math.sqrt(np.sum((pos[i] - pos[j]) ** 2) + eps**2)
+    vc = (m[:, None] * vel).sum(0) / m.sum()
+    kin = 0.5 * np.sum(m * np.sum((vel - vc) ** 2, axis=1))
+    old_block = impact._MAX_PAIR_BLOCK
+    try:
+        impact._MAX_PAIR_BLOCK = 7 * 300 + 5  # several row blocks, the last one short
+        assert impact._bound_energy(pos, vel, m, G, eps) == pytest.approx(kin + pot, rel=1e-10)
+    finally:
+        impact._MAX_PAIR_BLOCK = old_block
+    targets = pos[:17]
+    direct = np.array([np.sum(m / np.sqrt(np.sum((t - pos) ** 2, axis=1) + eps**2)) for t in targets])
+    np.testing.assert_allclose(impact._inverse_distances(targets, pos, eps) @ m, direct, rtol=1e-10)

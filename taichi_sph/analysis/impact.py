@@ -11,7 +11,8 @@ iterative classification of Canup (2004, Icarus 168, 433; docs/physics.md sectio
 the details of her scheme are "unchecked" there and the choices below are ours):
 
 1. *Initial planet.* The centre is the particle of minimum gravitational potential
-   among an evenly strided sample of at most 1024 particles (potential from all
+   (the ``potential`` given, e.g. a run's own; else the least estimated potential
+   among an evenly strided sample of at most 1024 particles: potential from all
    particles, or from an evenly strided subset of 16384 with its mass scaled up to
    the total, Plummer-softened with the median nearest-neighbour distance). The
    first planet is the set of particles within the radius ``r0`` that maximises
@@ -150,28 +151,46 @@ def _positive(name: str, x) -> float:
 
 
 # ----------------------------------------------------------------------------- helpers
-def _initial_planet(pos: np.ndarray, mass: np.ndarray, G: float) -> np.ndarray:
+class _Rows:
+    """1 / sqrt(|a_i - b_j|^2 + eps^2) for all pairs, as a linear operator (``@ weights``) that
+    works through ``a`` in row blocks of at most ``_MAX_PAIR_BLOCK`` pairs. The squared
+    distances come from one matrix product, |a|^2 + |b|^2 - 2 a.b (positions taken about
+    b's mean, so the cancellation is ~1e-16 of the group's extent squared, far below eps^2)."""
+
+    def __init__(self, a, b, eps, skip_self):
+        centre = b.mean(axis=0)
+        self.a, self.b = a - centre, b - centre
+        self.eps2 = eps * eps
+        self.skip_self = skip_self
+
+    def __matmul__(self, w):
+        a, b = self.a, self.b
+        b2 = np.einsum("ij,ij->i", b, b)
+        out = np.empty(a.shape[0])
+        block = max(1, _MAX_PAIR_BLOCK // max(b.shape[0], 1))
+        for s in range(0, a.shape[0], block):
+            ab = a[s : s + block]
+            r2 = np.einsum("ij,ij->i", ab, ab)[:, None] + b2[None, :] - 2.0 * (ab @ b.T)
+            inv = 1.0 / np.sqrt(np.maximum(r2, 0.0) + self.eps2)
+            if self.skip_self:
+                rows = np.arange(ab.shape[0])
+                inv[rows, rows + s] = 0.0
+            out[s : s + block] = inv @ w
+        return out
+
+
+def _inverse_distances(a, b, eps, skip_self=False) -> _Rows:
+    """The Plummer-softened inverse distances from every ``a`` to every ``b``; ``skip_self``
+    (a is b): the self pairs are left out. Use as ``_inverse_distances(a, b, eps) @ masses``."""
+    return _Rows(np.asarray(a, np.float64), np.asarray(b, np.float64), float(eps), skip_self)
+
+
+def _initial_planet(pos: np.ndarray, mass: np.ndarray, G: float, potential=None) -> np.ndarray:
     """Boolean mask of the first planet guess (see module docstring, step 1)."""
     n = pos.shape[0]
     if n <= _MIN_INITIAL:
         return np.ones(n, dtype=bool)
-    tree = cKDTree(pos)
-    dnn, _ = tree.query(pos, k=2)
-    eps = float(np.median(dnn[:, 1]))
-    if eps <= 0.0:
-        eps = float(np.max(dnn[:, 1])) or 1.0
-    sample = np.unique(np.linspace(0, n - 1, min(n, _POT_SAMPLE)).astype(np.int64))
-    # sources: all particles, or an evenly strided subset with its mass scaled to the total
-    src = np.unique(np.linspace(0, n - 1, min(n, _POT_SOURCES)).astype(np.int64))
-    spos, smass = pos[src], mass[src] * (mass.sum() / mass[src].sum())
-    phi = np.zeros(sample.size)
-    block = max(1, _MAX_PAIR_BLOCK // sample.size)
-    sp = pos[sample]
-    for s in range(0, src.size, block):
-        d = sp[:, None, :] - spos[None, s : s + block, :]
-        r2 = np.einsum("ijk,ijk->ij", d, d) + eps * eps
-        phi -= G * (smass[None, s : s + block] / np.sqrt(r2)).sum(axis=1)
-    centre = sp[int(np.argmin(phi))]
+    centre = pos[int(np.argmin(potential))] if potential is not None else _potential_minimum(pos, mass, G)
     r = np.linalg.norm(pos - centre, axis=1)
     order = np.argsort(r, kind="stable")
     menc = np.cumsum(mass[order])
@@ -181,6 +200,23 @@ def _initial_planet(pos: np.ndarray, mass: np.ndarray, G: float) -> np.ndarray:
         score = np.where(rs[k0:] > 0.0, menc[k0:] / rs[k0:], -np.inf)
     r0 = rs[k0 + int(np.argmax(score))]
     return r <= r0
+
+
+def _potential_minimum(pos: np.ndarray, mass: np.ndarray, G: float) -> np.ndarray:
+    """The sampled particle of least (estimated) potential (module docstring, step 1)."""
+    n = pos.shape[0]
+    tree = cKDTree(pos)
+    dnn, _ = tree.query(pos, k=2)
+    eps = float(np.median(dnn[:, 1]))
+    if eps <= 0.0:
+        eps = float(np.max(dnn[:, 1])) or 1.0
+    sample = np.unique(np.linspace(0, n - 1, min(n, _POT_SAMPLE)).astype(np.int64))
+    # sources: all particles, or an evenly strided subset with its mass scaled to the total
+    src = np.unique(np.linspace(0, n - 1, min(n, _POT_SOURCES)).astype(np.int64))
+    smass = mass[src] * (mass.sum() / mass[src].sum())
+    sp = pos[sample]
+    phi = -G * (_inverse_distances(sp, pos[src], eps) @ smass)
+    return sp[int(np.argmin(phi))]
 
 
 def _planet_radius(r: np.ndarray, m: np.ndarray, M: float, density, fraction: float, rho=None) -> float:
@@ -237,15 +273,8 @@ def _bound_energy(pos: np.ndarray, vel: np.ndarray, m: np.ndarray, G: float, eps
         scale = (n * (n - 1)) / (20000 * 19999.0)
         pos, m = pos[idx], m[idx]
         n = 20000
-    pot = 0.0
-    block = max(1, _MAX_PAIR_BLOCK // n)
-    for s in range(0, n, block):
-        d = pos[s : s + block, None, :] - pos[None, :, :]
-        r2 = np.einsum("ijk,ijk->ij", d, d) + eps * eps
-        w = m[s : s + block, None] * m[None, :] / np.sqrt(r2)
-        rows = np.arange(s, min(s + block, n))
-        w[rows - s, rows] = 0.0
-        pot -= 0.5 * G * float(w.sum())
+    phi = _inverse_distances(pos, pos, eps, skip_self=True) @ m  # sum_j m_j / r_ij at every i
+    pot = -0.5 * G * float(m @ phi)
     return kin + scale * pot
 
 
@@ -304,6 +333,7 @@ def classify(
     linking_length: float | None = None,
     min_clump_particles: int = 5,
     check_clump_bound: bool = True,
+    potential=None,
 ) -> ImpactResult:
     """Split a post-impact snapshot into planet, disk and escaping particles (Canup 2004).
 
@@ -342,6 +372,9 @@ def classify(
     min_clump_particles : smallest FoF group counted as a clump.
     check_clump_bound : keep only groups whose kinetic + mutual (Plummer-softened,
         softening 0.1 linking length) potential energy in their own frame is negative.
+    potential : optional (N,) gravitational potential per unit mass (a run's own direct
+        sum); with it the initial centre (step 1) is the particle of least potential among
+        all, instead of the sampled estimate.
 
     Returns an :class:`ImpactResult`. Clumps are searched among the non-planet
     (disk + escaping) particles; the disk mass includes clumps in orbit.
@@ -377,7 +410,9 @@ def classify(
     if linking_length is not None:
         linking_length = _positive("linking_length", linking_length)
 
-    members = _initial_planet(pos, mass, G)
+    if potential is not None:
+        potential = _as_per_particle("potential", potential, n, np.float64)
+    members = _initial_planet(pos, mass, G, potential)
     if not mass[members].sum() > 0.0:
         members = mass > 0.0
     converged = False

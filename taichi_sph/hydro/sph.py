@@ -30,6 +30,7 @@ from ..errors import HRunaway
 
 NEWTON_ITERATIONS = 10  # Newton-Raphson iterations of the h solve before bisection takes over
 NO_BOUND = 1e30  # an open end of the bracket (fits f32)
+SIGNAL_BETA = 3.0  # beta of the signal velocity v_sig,ij = c_i + c_j - beta w_ij (Price 2012 eq. 103; SWIFT)
 
 
 @ti.data_oriented
@@ -46,7 +47,7 @@ class SPHHydro:
               "vsig", "n_ngb", "balsara", "h_done", "pterm")
 
     def __init__(self, particles, grid, kernel, eos, viscosity, eta, h_max, h_tol=1e-4, max_iter=60,
-                 fixed_temperature=None, hold_energy=False, fixed_h=False):
+                 fixed_temperature=None, hold_energy=False, fixed_h=False, courant_form="monaghan"):
         self.p = particles.require(*self.FIELDS)
         self.grid = grid
         self.kernel = kernel
@@ -67,6 +68,7 @@ class SPHHydro:
         self.fixed_temperature = float(fixed_temperature or 0.0)
         self.hold_energy = hold_energy  # du/dt = 0
         self.fixed_h = fixed_h  # h never changes: one density pass, Omega = 1
+        self.signal_velocity = courant_form == "signal_velocity"  # vsig and courant_dt's form
         self.newton_iterations = NEWTON_ITERATIONS  # read when the kernels compile (0: bisect once bracketed)
         self.support = kernel.support
         self.levels = grid.levels
@@ -248,15 +250,19 @@ class SPHHydro:
                     dwbar = 0.5 * (dwi + dwj)
                     fa += Pi * dwbar
                     du += 0.5 * Pi * dwbar * vr
-                    acc[self.dim + 1] = ti.max(acc[self.dim + 1], -mu)
+                    if ti.static(not self.signal_velocity):
+                        acc[self.dim + 1] = ti.max(acc[self.dim + 1], -mu)
+            if ti.static(self.signal_velocity):
+                acc[self.dim + 1] = ti.max(acc[self.dim + 1],
+                                           self.p.cs[i] + self.p.cs[j] - SIGNAL_BETA * ti.min(vr, 0.0))
             for k in ti.static(range(self.dim)):
                 acc[k] -= mj * fa * er[k]
             acc[self.dim] += mj * du
 
     @ti.kernel
     def compute_forces(self, n: ti.i32):
-        """Set a (hydro part) and du/dt; vsig = max |mu_ij| for the Courant condition (of the active
-        particles only, with individual time steps)."""
+        """Set a (hydro part) and du/dt; vsig for the Courant condition (:meth:`courant_dt`; of the
+        active particles only, with individual time steps)."""
         for i in range(n):
             go = 1
             if ti.static(self.masked):
@@ -280,7 +286,15 @@ class SPHHydro:
     # ------------------------------------------------------------- time step
     @ti.func
     def courant_dt(self, i, courant):
-        """Monaghan (1992) signal-velocity Courant limit: C h / (c + 1.2 (alpha c + beta max|mu|))."""
+        """The hydro time-step limit of particle i.
+
+        Monaghan (1992, ARA&A 30, 543, sec. 10.3), vsig = max_j |mu_ij| (of the viscosity):
+        dt = C h / (c + 1.2 (alpha c + beta max|mu|)). Signal velocity (SWIFT's CFL condition,
+        Schaller et al. 2024, MNRAS 530, 2378; v_sig of Price 2012, JCP 231, 759, eq. 103 with
+        beta = 3): dt = 2 C H / vsig, vsig = max_j (c_i + c_j - 3 min(0, v_ij . r_ij / r_ij)),
+        H = support x h the kernel's support radius."""
+        if ti.static(self.signal_velocity):
+            return 2.0 * courant * self.support * self.p.h[i] / (self.p.vsig[i] + 1e-30)
         c = self.p.cs[i]
         return courant * self.p.h[i] / (c + 1.2 * (self.alpha * c + self.beta * self.p.vsig[i]) + 1e-30)
 

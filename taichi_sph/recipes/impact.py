@@ -67,7 +67,8 @@ def impact_monitor(units=PLANETARY, planet_density=None, tables=None):
     def monitor(particles, t):
         args = (particles["x"], particles["v"], particles["m"])
         kw = dict(G=units.G, material=particles["mat"], origin=particles["origin"], planet_density=planet_density,
-                  density=particles.get("rho"))  # the planet's radius from its members' SPH volumes
+                  density=particles.get("rho"),  # the planet's radius from its members' SPH volumes
+                  potential=particles.get("pot"))  # the run's own potential, fresh from its diagnostics
         result = classify(*args, **kw)
         out = impact_metrics(result, units)
         peri = impact_metrics(classify(*args, criterion="periapsis", **kw), units)
