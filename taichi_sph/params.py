@@ -76,7 +76,8 @@ GRAVITY_PRECISIONS = ("mixed", "f64")
 
 #: How steps are chosen: one for all particles, or each its own power-of-two bin (integrators/leapfrog_bins.py).
 TIMESTEPS = ("global", "individual")
-COURANT_FORMS = ("monaghan", "signal_velocity")  # hydro.sph.SPHHydro.courant_dt
+COURANT_DEFAULTS = {"monaghan": 0.3, "signal_velocity": 0.2}  # form -> C (hydro.sph.SPHHydro.courant_dt)
+COURANT_FORMS = tuple(COURANT_DEFAULTS)
 
 
 def gravity_precision(default="mixed"):
@@ -94,12 +95,11 @@ def eos_tables() -> Param:
 
 
 def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravity=False, timestep="global",
-             courant=None):
-    """The numerical parameters of a scene; ``courant=(form, C)`` also exposes the hydro time-step
-    limit (else the Physics default, Monaghan's form with C = 0.3)."""
+             courant_form="monaghan"):
+    """The numerical parameters of a scene (each scene's defaults as keywords)."""
     return [
         *([gravity_precision()] if gravity else []),
-        *(courant_params(*courant) if courant else []),
+        *courant_params(courant_form),
         Param("integrator", integrator, "time integrator", choices=integrators.NAMES, kind=str),
         Param("timestep", timestep, "global (one step for all) or individual (power-of-two time bins; leapfrog)",
               choices=TIMESTEPS, kind=str),
@@ -110,13 +110,14 @@ def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravi
     ]
 
 
-def courant_params(form, value):
+def courant_params(form):
+    defaults = ", ".join(f"{k} {v:g}" for k, v in COURANT_DEFAULTS.items())
     return [
         Param("courant_form", form, "hydro time-step limit: monaghan, dt = C h / (c + 1.2 (alpha c + beta max mu)); "
               "signal_velocity, dt = 2 C H / max v_sig (SWIFT's, H the kernel support)", choices=COURANT_FORMS,
               kind=str),
-        Param("courant", value, "C of the hydro time-step limit (SWIFT's CFL_condition with signal_velocity)",
-              low=1e-3, high=1.0),
+        Param("courant", None, f"C of the hydro time-step limit (default per form: {defaults}; SWIFT's "
+              "CFL_condition with signal_velocity)", low=1e-3, high=1.0),
     ]
 
 
@@ -142,7 +143,7 @@ def integration(p: dict) -> dict:
     Courant limit where the scene has them), from parameters made by :func:`numerics`."""
     out = {"integrator": p["integrator"], "rtol": p["rtol"], "atol": p["atol"], "timestep": p["timestep"]}
     for key in ("gravity_precision", "courant_form", "courant"):
-        if key in p:
+        if p.get(key) is not None:
             out[key] = p[key]
     return out
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from .eos.base import EquationOfState
 from .gravity import NAMES as GRAVITY_SOLVERS
 from .hydro.viscosity import Viscosity
-from .params import COURANT_FORMS, TIMESTEPS
+from .params import COURANT_DEFAULTS, COURANT_FORMS, TIMESTEPS
 
 
 @dataclass
@@ -30,8 +30,8 @@ class Physics:
     h_max: float = math.inf  # smoothing-length cap (internal units)
     integrator: str = "leapfrog"
     timestep: str = "global"  # "global": one step for all; "individual": power-of-two time bins (leapfrog, hydro)
-    courant: float = 0.3  # C of the hydro limit (SPHHydro.courant_dt)
-    courant_form: str = "monaghan"  # "monaghan" (Monaghan 1992) or "signal_velocity" (SWIFT's CFL condition)
+    courant: float | None = None  # C of the hydro limit (SPHHydro.courant_dt); None: the form's default
+    courant_form: str = "monaghan"  # "monaghan" (Monaghan 1992, C = 0.3) or "signal_velocity" (SWIFT's, C = 0.2)
     accel_factor: float = 0.3  # dt <= accel_factor sqrt(h / |a|)
     dt_min: float = 0.0  # a step below this floor stops the run (internal time units)
     dt_max: float = math.inf  # a cap on the global step (internal time units)
@@ -63,6 +63,8 @@ class Physics:
             raise ValueError(f"gravity_solver={self.gravity_solver!r}: allowed values are {', '.join(GRAVITY_SOLVERS)}")
         if self.courant_form not in COURANT_FORMS:
             raise ValueError(f"courant_form={self.courant_form!r}: allowed values are {', '.join(COURANT_FORMS)}")
+        if self.courant is None:
+            self.courant = COURANT_DEFAULTS[self.courant_form]
         if not 0.0 < self.courant <= 1.0:
             raise ValueError(f"courant={self.courant}: allowed range is (0, 1]")
         if not self.h_max > 0:

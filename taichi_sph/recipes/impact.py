@@ -114,10 +114,12 @@ def impact_parameters(*, n, b, v_imp_vesc, t_end=24.0, temperature=2000.0, core_
               high=2**31 - 1, kind=int),
         Param("numerics", "modern", "modern (the chosen kernel, grad-h, Balsara switch, the chosen integrator) or "
               "seed (Benz 1986: exponential kernel, fixed h, Monaghan-Gingold viscosity without Balsara, "
-              "rkf12/pc auto at rtol = atol = 1e-5; overrides kernel and integrator)", choices=NUMERICS, kind=str),
+              "rkf12/pc auto at rtol = atol = 1e-5, Monaghan's Courant form; overrides kernel, integrator and "
+              "courant_form)", choices=NUMERICS, kind=str),
         Param("target_ic", None, "use this relaxed target (snapshot or WoMa/SWIFT IC file)", kind=str),
         Param("impactor_ic", None, "use this relaxed impactor (snapshot or WoMa/SWIFT IC file)", kind=str),
-        *numerics(integrator=integrator, kernel=kernel, n_snapshots=n_snapshots, gravity=True),
+        *numerics(integrator=integrator, kernel=kernel, n_snapshots=n_snapshots, gravity=True,
+                  courant_form="signal_velocity"),  # SWIFT's CFL condition (docs/physics.md section 4)
     ]
 
 
@@ -129,7 +131,7 @@ CANONICAL_B = math.sin(math.radians(45.0))
 
 #: Numerics presets of the impact scenes: today's defaults, or the seed paper's (Benz 1986).
 NUMERICS = ("modern", "seed")
-SEED_NUMERICS = {"kernel": "exponential", "integrator": "auto", "rtol": 1e-5, "atol": 1e-5}
+SEED_NUMERICS = {"kernel": "exponential", "integrator": "auto", "rtol": 1e-5, "atol": 1e-5, "courant_form": "monaghan"}
 # The seed's fixed h for the exponential kernel: the bodies are settled with the cubic spline (grad-h)
 # and their h scaled to the exponential kernel of the same width (kernels/exponential.py: eta 0.3
 # against the spline's 1.2). The grad-h equation itself has no root for the exponential kernel there.
