@@ -76,6 +76,7 @@ GRAVITY_PRECISIONS = ("mixed", "f64")
 
 #: How steps are chosen: one for all particles, or each its own power-of-two bin (integrators/leapfrog_bins.py).
 TIMESTEPS = ("global", "individual")
+LIMITER_FACTORS = (1, 2, 4, 8, 16)  # a step at most this many times its neighbours' (individual steps)
 COURANT_DEFAULTS = {"monaghan": 0.3, "signal_velocity": 0.2}  # form -> C (hydro.sph.SPHHydro.courant_dt)
 COURANT_FORMS = tuple(COURANT_DEFAULTS)
 
@@ -103,6 +104,8 @@ def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravi
         Param("integrator", integrator, "time integrator", choices=integrators.NAMES, kind=str),
         Param("timestep", timestep, "global (one step for all) or individual (power-of-two time bins; leapfrog)",
               choices=TIMESTEPS, kind=str),
+        Param("timestep_limiter", 4, "individual steps: a particle's step is at most this factor times its "
+              "neighbours' (Saitoh & Makino 2009)", choices=LIMITER_FACTORS, kind=int),
         Param("kernel", kernel, "SPH kernel", choices=kernels.NAMES, kind=str),
         Param("n_snapshots", n_snapshots, "snapshots written after the initial one", low=1, high=10000, kind=int),
         Param("rtol", 1e-6, "relative tolerance of the adaptive integrators (rkf12, rkf45, auto)", low=1e-14, high=1.0),
@@ -142,7 +145,7 @@ def integration(p: dict) -> dict:
     """The Physics keywords of the numerics (integrator, tolerances; gravity precision and the
     Courant limit where the scene has them), from parameters made by :func:`numerics`."""
     out = {"integrator": p["integrator"], "rtol": p["rtol"], "atol": p["atol"], "timestep": p["timestep"]}
-    for key in ("gravity_precision", "courant_form", "courant"):
+    for key in ("gravity_precision", "courant_form", "courant", "timestep_limiter"):
         if p.get(key) is not None:
             out[key] = p[key]
     return out

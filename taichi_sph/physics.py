@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from .eos.base import EquationOfState
 from .gravity import NAMES as GRAVITY_SOLVERS
 from .hydro.viscosity import Viscosity
-from .params import COURANT_DEFAULTS, COURANT_FORMS, TIMESTEPS
+from .params import COURANT_DEFAULTS, COURANT_FORMS, LIMITER_FACTORS, TIMESTEPS
 
 
 @dataclass
@@ -30,6 +30,7 @@ class Physics:
     h_max: float = math.inf  # smoothing-length cap (internal units)
     integrator: str = "leapfrog"
     timestep: str = "global"  # "global": one step for all; "individual": power-of-two time bins (leapfrog, hydro)
+    timestep_limiter: int = 4  # individual steps: a step at most this factor times the neighbours' (a power of 2)
     courant: float | None = None  # C of the hydro limit (SPHHydro.courant_dt); None: the form's default
     courant_form: str = "monaghan"  # "monaghan" (Monaghan 1992, C = 0.3) or "signal_velocity" (SWIFT's, C = 0.2)
     accel_factor: float = 0.3  # dt <= accel_factor sqrt(h / |a|)
@@ -78,6 +79,9 @@ class Physics:
                 raise ValueError("fixed_temperature needs hydro with an EOS that has a temperature (Tillotson)")
         if self.timestep not in TIMESTEPS:
             raise ValueError(f"timestep={self.timestep!r}: allowed values are {', '.join(TIMESTEPS)}")
+        if self.timestep_limiter not in LIMITER_FACTORS:
+            raise ValueError(f"timestep_limiter={self.timestep_limiter!r}: allowed values are "
+                             f"{', '.join(map(str, LIMITER_FACTORS))}")
         if self.timestep == "individual":
             if self.integrator != "leapfrog":
                 raise ValueError(f"timestep=individual needs integrator=leapfrog (got {self.integrator}): "

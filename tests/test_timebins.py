@@ -36,24 +36,35 @@ def test_sedov_same_errors_fewer_updates(sedov_pair):
     assert ind["conservation"]["energy"] < 2e-3
 
 
-def test_limiter_bounds_neighbour_bins_and_wakes_particles(sedov_pair):
-    (_, _), (sim, _) = sedov_pair
+def _check_limiter(sim, limit_bins):
+    """After a block start no particle's bin is more than ``limit_bins`` coarser than a neighbour's own."""
     integ = sim.integrator
-    assert integ.woken > 0  # cold particles in coarse bins were woken as the blast reached them
-    # after a block start no particle's bin is more than 2 coarser than a neighbour's own (the limiter)
     integ.start()
     integ._start_block(np.inf)
     p = sim.system.p
     bins, own, x, h = p.get("time_bin"), p.get("bin_new"), p.get("x"), p.get("h")
     support = sim.system.hydro.support
-    assert bins.max() - bins.min() >= 3  # the hot centre is several bins finer than the cold gas
+    assert own.max() - own.min() >= 3  # the hot centre's own limits are several bins finer than the cold gas
     from scipy.spatial import cKDTree
 
     pairs = cKDTree(x).query_pairs(support * h.max())
     for i, j in pairs:
         r = np.linalg.norm(x[i] - x[j])
         if r < support * max(h[i], h[j]):
-            assert bins[i] >= own[j] - 2 and bins[j] >= own[i] - 2, (i, j, bins[i], own[j], bins[j], own[i])
+            assert bins[i] >= own[j] - limit_bins and bins[j] >= own[i] - limit_bins, (i, j, bins[i], own[j])
+
+
+def test_limiter_bounds_neighbour_bins_and_wakes_particles(sedov_pair):
+    (_, _), (sim, _) = sedov_pair
+    assert sim.integrator.woken > 0  # cold particles in coarse bins were woken as the blast reached them
+    _check_limiter(sim, 2)  # the default factor 4
+
+
+def test_limiter_factor_is_a_parameter():
+    """timestep_limiter=1: no particle steps longer than any neighbour's own step allows."""
+    sim, summary = _run("sedov", "individual", n=10, t_end=0.01, timestep_limiter=1)
+    assert summary["status"] == "completed" and sim.integrator.limiter_bins == 0
+    _check_limiter(sim, 0)
 
 
 def test_sod_same_errors_as_global_steps():
@@ -64,7 +75,8 @@ def test_sod_same_errors_as_global_steps():
 
 
 @pytest.mark.parametrize("over,message", [({"integrator": "rkf45"}, "needs integrator=leapfrog"),
-                                          ({"timestep": "bins"}, "timestep")])
+                                          ({"timestep": "bins"}, "timestep"),
+                                          ({"timestep_limiter": "3"}, "timestep_limiter")])
 def test_timestep_choice_is_checked(over, message):
     with pytest.raises((ValueError, ts.ParameterError), match=message):
         ts.Simulation.from_scene("sod", progress=False, **{"timestep": "individual", **over})

@@ -19,14 +19,16 @@ One call of :meth:`step` advances to the next tick at which some particle's step
 * closing half-kick of the active, v = v^{1/2} + a L/2 (L their step), new bins, opening
   half-kick v^{1/2} = v + a dt_new/2 (Phantom's KDK, Price et al. 2018 eqs. 68-71, per particle).
 
-Time-step limiter: a particle's step is at most ``LIMITER`` (4) times its neighbours' (Saitoh &
-Makino 2009, ApJ 697, L99): a new bin is no coarser than the finest neighbour's minus 2, and an
-inactive neighbour more than 2 bins coarser than an active particle is woken (Durier & Dalla
-Vecchia 2012, MNRAS 419, 465): its step is cut to end when the active one's next step ends; its
-opening kick and drift are corrected to the shortened step when it ends.
+Time-step limiter: a particle's step is at most ``Physics.timestep_limiter`` = 2^l (default 4, l = 2)
+times its neighbours' (Saitoh & Makino 2009, ApJ 697, L99): a new bin is no coarser than the finest
+neighbour's minus l, and an inactive neighbour more than l bins coarser than an active particle is
+woken (Durier & Dalla Vecchia 2012, MNRAS 419, 465): its step is cut to end when the active one's
+next step ends; its opening kick and drift are corrected to the shortened step when it ends.
 
 With every particle in bin 0 this is the global KDK step. Momentum is no longer conserved to
-round-off (pairs are not updated together); energy and momentum are measured as in every run.
+round-off (pairs are not updated together; the error is second order in the step, and mostly from
+hydro pairs in different bins, so a limiter of 1 reduces it); energy and momentum are measured as in
+every run.
 """
 import math
 
@@ -38,7 +40,6 @@ from .leapfrog import Leapfrog
 
 K_MAX = 24  # ticks per block = 2^K_MAX (bins 0 .. K_MAX)
 HEADROOM = 8  # a block is at most 2^(K_MAX - HEADROOM) of the smallest step at its start
-LIMITER_BINS = 2  # a step is at most 2^2 = 4 times the neighbours' (Saitoh & Makino 2009)
 
 
 @ti.data_oriented
@@ -50,6 +51,7 @@ class LeapfrogBins(Leapfrog):
     def __init__(self, system):
         super().__init__(system)
         system.use_active_set()
+        self.limiter_bins = int(math.log2(system.physics.timestep_limiter))  # read when the kernels compile
         self.p.require("time_bin", "bin_new", "tick_start", "tick_end", "dt_i")
         self.tick = 0  # ticks of the current block done; 0: at a block boundary (synchronised)
         self.block = 0.0  # the current block's length Delta (time units)
@@ -95,7 +97,7 @@ class LeapfrogBins(Leapfrog):
             if self.p.active[j]:
                 kj = self.p.bin_new[j]
             acc[0] = ti.max(acc[0], kj)
-            if not self.p.active[j] and kj < acc[1] - LIMITER_BINS:  # too coarse beside i: wake it
+            if not self.p.active[j] and kj < acc[1] - self.limiter_bins:  # too coarse beside i: wake it
                 ti.atomic_min(self.p.tick_end[j], ti.cast(acc[2], ti.i32))
 
     @ti.kernel
@@ -108,7 +110,7 @@ class LeapfrogBins(Leapfrog):
                 acc = ti.Vector([0, k, wake_at], ti.i64)
                 self.system.grid.for_each_neighbour(i, self.p.x[i], self.system.hydro.support * self.p.h[i],
                                                     self._limit_work, acc)
-                self.p.time_bin[i] = ti.min(ti.max(k, ti.cast(acc[0], ti.i32) - LIMITER_BINS), K_MAX)
+                self.p.time_bin[i] = ti.min(ti.max(k, ti.cast(acc[0], ti.i32) - self.limiter_bins), K_MAX)
 
     @ti.kernel
     def _open(self, n: ti.i32, tick: ti.i32, tick_dt: ti.f64):
