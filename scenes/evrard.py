@@ -10,7 +10,7 @@ at rest. The particles are a cubic lattice of n points across the diameter
 cut to the unit ball and stretched radially, r' = r^(3/2) (a uniform mass
 distribution has M(<r) = r^3, the target M(<r') = r'^2); equal masses M/N.
 Self-gravity by direct summation with cubic-spline softening at the SPH
-smoothing length (``Physics(gravity="cubic_spline", G=1)``).
+smoothing length (``Physics(gravity_softening="cubic_spline", G=1)``).
 
 Metrics at every snapshot (the ``error`` monitor): the kinetic, thermal,
 potential and total energy, the relative total-energy error |E - E(0)| / |E(0)|
@@ -63,7 +63,7 @@ def setup(p):
     u = np.full(n_part, p["u0"] * G * MASS / RADIUS)
     physics = taichi_sph.Physics(
         dim=3, eos=IdealGas(p["gamma"]), kernel=p["kernel"], eta=eta, **integration(p),
-        gravity="cubic_spline", G=G,
+        gravity_softening="cubic_spline", G=G,
         viscosity=viscosity(p))
     first = {}
 

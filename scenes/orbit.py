@@ -63,7 +63,7 @@ def setup(p):
     x = np.array([-m2 / (m1 + m2) * rel_x, m1 / (m1 + m2) * rel_x])
     v = np.array([-m2 / (m1 + m2) * rel_v, m1 / (m1 + m2) * rel_v])
     softening = 1e-4 * rp
-    physics = taichi_sph.Physics(dim=3, hydro=False, gravity="cubic_spline", G=G, viscosity=None,
+    physics = taichi_sph.Physics(dim=3, hydro=False, gravity_softening="cubic_spline", G=G, viscosity=None,
                                  integrator=p["integrator"], rtol=p["rtol"], atol=p["atol"], accel_factor=1e6,
                                  gravity_precision=p["gravity_precision"],
                                  dt_max=period / p["steps_per_orbit"])

@@ -22,7 +22,7 @@ class Physics:
     kernel: str = "cubic_spline"
     eta: float | None = None  # h = eta (m/rho)^(1/d); None: the kernel's default
     viscosity: Viscosity | None = field(default_factory=Viscosity)
-    gravity: str | None = None  # softening kernel name ("cubic_spline", "exponential") or None
+    gravity_softening: str | None = None  # self-gravity with this softening kernel ("cubic_spline", "exponential"); None: none
     G: float = 1.0  # Newton's constant in internal units
     gravity_precision: str = "mixed"  # direct-sum pair arithmetic (gravity.direct.PRECISIONS; checked there)
     gravity_solver: str = "direct"  # a name of taichi_sph.gravity.REGISTRY
@@ -58,9 +58,9 @@ class Physics:
             raise ValueError(f"dim={self.dim}: allowed values are 1, 2, 3")
         if self.hydro and self.eos is None:
             raise ValueError("hydro needs an equation of state (Physics.eos)")
-        if self.gravity and self.dim != 3:
+        if self.gravity_softening and self.dim != 3:
             raise ValueError(f"gravity needs dim=3 (got dim={self.dim})")
-        if self.gravity and self.gravity_solver not in GRAVITY_SOLVERS:
+        if self.gravity_softening and self.gravity_solver not in GRAVITY_SOLVERS:
             raise ValueError(f"gravity_solver={self.gravity_solver!r}: allowed values are {', '.join(GRAVITY_SOLVERS)}")
         if self.courant_form not in COURANT_FORMS:
             raise ValueError(f"courant_form={self.courant_form!r}: allowed values are {', '.join(COURANT_FORMS)}")
@@ -106,8 +106,8 @@ class Physics:
             mods += ["hydro", self.eos.name, self.kernel]
             if self.viscosity:
                 mods.append("viscosity_balsara" if self.viscosity.balsara else "viscosity")
-        if self.gravity:
-            mods += ["gravity", f"softening_{self.gravity}"]
+        if self.gravity_softening:
+            mods += ["gravity", f"softening_{self.gravity_softening}"]
         if any(self.box[: self.dim]):
             mods.append("periodic")
         if self.damping:

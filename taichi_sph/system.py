@@ -24,7 +24,7 @@ class System:
         self.units = units
         self.dim = physics.dim
         self.hydro_on = physics.hydro
-        self.gravity_on = bool(physics.gravity)
+        self.gravity_on = bool(physics.gravity_softening)
         self.damping = float(physics.damping)
         names = ["x", "v", "a", "m", "h", "id", "dt_i", *extra_fields]
         if self.gravity_on:
@@ -51,7 +51,7 @@ class System:
         if self.gravity_on:
             from .gravity import solver_class
 
-            self.gravity = solver_class(physics.gravity_solver)(physics.G, softening=physics.gravity, dim=3,
+            self.gravity = solver_class(physics.gravity_solver)(physics.G, softening=physics.gravity_softening, dim=3,
                                                                 precision=physics.gravity_precision,
                                                                 capacity=capacity)
         # u is integrated unless a relaxation holds it (Physics.fixed_temperature / fixed_energy)

@@ -51,3 +51,13 @@ def test_canonical_scene_sets_up_the_canup_impact():
     assert abs(geo["v_contact"] / geo["v_esc"] - 1) < 1e-9
     m = sim.particles()["m"]
     assert abs(m.sum() - 1.02) < 1e-6
+
+
+def test_f32_individual_time_steps(tmp_path):
+    """Time bins in f32 (the GPU precision): a Sedov blast whose bins spread, energy still conserved."""
+    summary = _run_f32("sedov", tmp_path, "n=12", "t_end=0.02", "timestep=individual")
+    assert summary["status"] == "completed" and summary["precision"] == "f32"
+    counters = summary["counters"]
+    assert len(counters["updates_per_bin"]) >= 3
+    assert counters["particle_updates"] < counters["all_active_updates"]
+    assert summary["conservation"]["energy"] < 5e-3

@@ -124,7 +124,7 @@ def make_cloud(newton_iterations=None, courant_form="monaghan", courant=0.3):
     physics = ts.Physics(dim=3, eos=IdealGas(5.0 / 3.0), eta=ETA, box=(1.0, 1.0, 1.0),
                          viscosity=ts.hydro.Viscosity(alpha=1.0, beta=2.0, balsara=True),
                          courant_form=courant_form, courant=courant)
-    assert not physics.gravity
+    assert not physics.gravity_softening
     sim = ts.Simulation(ts.Setup(physics=physics, particles=particles, t_end=0.1), progress=False)
     if newton_iterations is not None:
         sim.system.hydro.newton_iterations = newton_iterations

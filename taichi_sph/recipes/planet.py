@@ -82,7 +82,7 @@ def planet_physics(materials, *, kernel="cubic_spline", low_density="tension", t
     from ..physics import Physics
 
     return Physics(dim=3, eos=planetary_eos(materials, low_density=low_density, tables=tables), kernel=kernel, eta=eta,
-                   viscosity=viscosity or Viscosity(), gravity="exponential" if kernel == "exponential" else "cubic_spline",
+                   viscosity=viscosity or Viscosity(), gravity_softening="exponential" if kernel == "exponential" else "cubic_spline",
                    G=units.G, h_max=h_max or math.inf, damping=damping, fixed_temperature=fixed_temperature,
                    fixed_energy=fixed_energy, **integration)
 

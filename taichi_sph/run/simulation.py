@@ -680,7 +680,7 @@ class Simulation:
             "precision": self.backend.precision,
             "units": self.setup.units.name,
             "modules": physics.modules(),
-            "gravity_precision": physics.gravity_precision if physics.gravity else None,
+            "gravity_precision": physics.gravity_precision if physics.gravity_softening else None,
             "counters": self.integrator.counters(),
             "dt_min": dt_min_seen if math.isfinite(dt_min_seen) else None,
             "conservation": relative_change(self.history[0], self.history[-1], peaks, periodic=any(physics.box))
