@@ -311,25 +311,30 @@ def test_ic_material_ids_follow_swift(tmp_path):
 
 
 def test_ctrl_c_while_taichi_loads_is_quiet():
-    """SIGINT a fraction of a second after start lands while the CLI imports Taichi (about a
-    second): exit 130, one line, no traceback. Two races are tried again (up to eight starts, at
-    varied delays), and neither may print a traceback: a signal that lands while Taichi's native
-    library installs its own handlers is lost (the command completes: rc 0, measured about one
-    start in six), and on a loaded machine one that lands before the interpreter has started
-    kills it silently (rc -2, measured with the suite, a study and a test run sharing two cores)."""
+    """SIGINT 0.3 s after start lands while the CLI imports Taichi (about a second): exit 130,
+    one line, no traceback. A signal that lands while Taichi's native library installs its own
+    handlers is lost (the command then completes: rc 0, measured about one start in six), so a
+    start whose signal was lost is tried again, up to five starts; none may print a traceback.
+    The child gets SIGINT's default disposition, as a terminal's process does: a suite started in
+    the background of a non-interactive shell inherits SIGINT ignored, and Python then installs no
+    handler (every start lost: seen twice in this repository's background test runs)."""
     import signal
     import subprocess
     import time
 
     from test_cli import CLI
 
-    for delay in (0.3, 0.6, 0.45, 0.9, 0.3, 0.75, 1.0, 0.5):
-        proc = subprocess.Popen([*CLI, "scenes"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(delay)
+    def default_sigint():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    for _ in range(5):
+        proc = subprocess.Popen([*CLI, "scenes"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=default_sigint)
+        time.sleep(0.3)
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
         assert "Traceback" not in err, err
-        if proc.returncode not in (0, -signal.SIGINT):
+        if proc.returncode != 0:
             break
     assert proc.returncode == 130, (proc.returncode, err)
     assert "interrupted" in err
