@@ -464,4 +464,4 @@ def test_solver_registry_and_interface():
     assert gravity.NAMES == ("direct",) and issubclass(gravity.solver_class("direct"), gravity.GravitySolver)
     assert gravity.SOLVERS == {"direct": DirectGravity}
     with pytest.raises(ValueError, match="gravity_solver='tree': allowed values are direct"):
-        Physics(dim=3, hydro=False, gravity="cubic_spline", gravity_solver="tree")
+        Physics(dim=3, hydro=False, gravity_softening="cubic_spline", gravity_solver="tree")
