@@ -16,12 +16,16 @@ def test_seed_numerics_preset_runs_with_fixed_h():
     sim = ts.Simulation.from_scene("benz1986", progress=False, n=400, t_end=0.2, numerics="seed")
     ph = sim.system.physics
     assert (ph.kernel, ph.fixed_h, ph.integrator, ph.viscosity.balsara) == ("exponential", True, "auto", False)
+    assert ph.courant_form == "monaghan"  # the impact scenes' default is SWIFT's signal-velocity form
     h0 = sim.particles()["h"].copy()
     s = sim.run()
     assert s["status"] == "completed" and s["steps"] > 10
     assert np.array_equal(sim.particles()["h"], h0)  # never iterated nor drifted
     assert s["conservation"]["energy"] < 1e-4  # measured 8e-6 at N = 600 to 1 h
     assert 60 < s["smoothing"]["mean_neighbours"] < 200  # ~100: the M4 width at eta 0.3
+    # the summary records what ran where the preset overrode the recorded parameters
+    assert s["setup"]["numerics_seed"]["courant_form"] == "monaghan"
+    assert s["setup"]["numerics_seed"]["kernel"] == "exponential" and s["setup"]["numerics_seed"]["fixed_h"]
 
 
 def test_seed_numerics_refuses_individual_steps():

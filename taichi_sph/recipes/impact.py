@@ -182,6 +182,8 @@ def impact_setup(p, target_mass, impactor_mass, b_default):
     notes = {"geometry": geo.summary(),
              "target": {k: v for k, v in bodies[0].meta.items() if k != "profile"},
              "impactor": {k: v for k, v in bodies[1].meta.items() if k != "profile"}}
+    if seed_numerics:  # what ran, where the preset overrode the parameters recorded in run.json
+        notes["numerics_seed"] = {**SEED_NUMERICS, "viscosity_balsara": False, "fixed_h": True}
     return Setup(physics=physics, particles=arrays, t_end=p["t_end"], units=PLANETARY,
                  n_snapshots=p["n_snapshots"], monitors={"impact": impact_monitor(tables=p["eos_tables"])},
                  notes=notes)
