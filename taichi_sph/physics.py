@@ -22,7 +22,7 @@ class Physics:
     kernel: str = "cubic_spline"
     eta: float | None = None  # h = eta (m/rho)^(1/d); None: the kernel's default
     viscosity: Viscosity | None = field(default_factory=Viscosity)
-    gravity_softening: str | None = None  # self-gravity with this softening kernel ("cubic_spline", "exponential"); None: none
+    gravity_softening: str | None = None  # self-gravity softened by this kernel ("cubic_spline", "exponential")
     G: float = 1.0  # Newton's constant in internal units
     gravity_precision: str = "mixed"  # direct-sum pair arithmetic (gravity.direct.PRECISIONS; checked there)
     gravity_solver: str = "direct"  # a name of taichi_sph.gravity.REGISTRY

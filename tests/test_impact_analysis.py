@@ -378,4 +378,4 @@ def test_pair_sums_match_the_direct_loop():
         impact._MAX_PAIR_BLOCK = old_block
     targets = pos[:17]
     direct = np.array([np.sum(m / np.sqrt(np.sum((t - pos) ** 2, axis=1) + eps**2)) for t in targets])
-    np.testing.assert_allclose(impact._inverse_distances(targets, pos, eps) @ m, direct, rtol=1e-10)
+    np.testing.assert_allclose(impact._inverse_distance_sums(targets, pos, m, eps), direct, rtol=1e-10)

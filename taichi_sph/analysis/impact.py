@@ -151,38 +151,25 @@ def _positive(name: str, x) -> float:
 
 
 # ----------------------------------------------------------------------------- helpers
-class _Rows:
-    """1 / sqrt(|a_i - b_j|^2 + eps^2) for all pairs, as a linear operator (``@ weights``) that
-    works through ``a`` in row blocks of at most ``_MAX_PAIR_BLOCK`` pairs. The squared
-    distances come from one matrix product, |a|^2 + |b|^2 - 2 a.b (positions taken about
-    b's mean, so the cancellation is ~1e-16 of the group's extent squared, far below eps^2)."""
-
-    def __init__(self, a, b, eps, skip_self):
-        centre = b.mean(axis=0)
-        self.a, self.b = a - centre, b - centre
-        self.eps2 = eps * eps
-        self.skip_self = skip_self
-
-    def __matmul__(self, w):
-        a, b = self.a, self.b
-        b2 = np.einsum("ij,ij->i", b, b)
-        out = np.empty(a.shape[0])
-        block = max(1, _MAX_PAIR_BLOCK // max(b.shape[0], 1))
-        for s in range(0, a.shape[0], block):
-            ab = a[s : s + block]
-            r2 = np.einsum("ij,ij->i", ab, ab)[:, None] + b2[None, :] - 2.0 * (ab @ b.T)
-            inv = 1.0 / np.sqrt(np.maximum(r2, 0.0) + self.eps2)
-            if self.skip_self:
-                rows = np.arange(ab.shape[0])
-                inv[rows, rows + s] = 0.0
-            out[s : s + block] = inv @ w
-        return out
-
-
-def _inverse_distances(a, b, eps, skip_self=False) -> _Rows:
-    """The Plummer-softened inverse distances from every ``a`` to every ``b``; ``skip_self``
-    (a is b): the self pairs are left out. Use as ``_inverse_distances(a, b, eps) @ masses``."""
-    return _Rows(np.asarray(a, np.float64), np.asarray(b, np.float64), float(eps), skip_self)
+def _inverse_distance_sums(a, b, w, eps, skip_self=False) -> np.ndarray:
+    """sum_j w_j / sqrt(|a_i - b_j|^2 + eps^2) at every a_i (``skip_self``: a is b, no j = i term),
+    in row blocks of at most ``_MAX_PAIR_BLOCK`` pairs. The squared distances come from one matrix
+    product, |a|^2 + |b|^2 - 2 a.b, with positions taken about b's mean (the cancellation is then
+    ~1e-16 of the group's extent squared, far below eps^2)."""
+    centre = np.mean(b, axis=0)
+    a, b = np.asarray(a, np.float64) - centre, np.asarray(b, np.float64) - centre
+    b2 = np.einsum("ij,ij->i", b, b)
+    out = np.empty(a.shape[0])
+    block = max(1, _MAX_PAIR_BLOCK // max(b.shape[0], 1))
+    for s in range(0, a.shape[0], block):
+        ab = a[s : s + block]
+        r2 = np.einsum("ij,ij->i", ab, ab)[:, None] + b2[None, :] - 2.0 * (ab @ b.T)
+        inv = 1.0 / np.sqrt(np.maximum(r2, 0.0) + eps * eps)
+        if skip_self:
+            rows = np.arange(ab.shape[0])
+            inv[rows, rows + s] = 0.0
+        out[s : s + block] = inv @ w
+    return out
 
 
 def _initial_planet(pos: np.ndarray, mass: np.ndarray, G: float, potential=None) -> np.ndarray:
@@ -215,7 +202,7 @@ def _potential_minimum(pos: np.ndarray, mass: np.ndarray, G: float) -> np.ndarra
     src = np.unique(np.linspace(0, n - 1, min(n, _POT_SOURCES)).astype(np.int64))
     smass = mass[src] * (mass.sum() / mass[src].sum())
     sp = pos[sample]
-    phi = -G * (_inverse_distances(sp, pos[src], eps) @ smass)
+    phi = -G * _inverse_distance_sums(sp, pos[src], smass, eps)
     return sp[int(np.argmin(phi))]
 
 
@@ -273,7 +260,7 @@ def _bound_energy(pos: np.ndarray, vel: np.ndarray, m: np.ndarray, G: float, eps
         scale = (n * (n - 1)) / (20000 * 19999.0)
         pos, m = pos[idx], m[idx]
         n = 20000
-    phi = _inverse_distances(pos, pos, eps, skip_self=True) @ m  # sum_j m_j / r_ij at every i
+    phi = _inverse_distance_sums(pos, pos, m, eps, skip_self=True)  # sum_j m_j / r_ij at every i
     pot = -0.5 * G * float(m @ phi)
     return kin + scale * pot
 
