@@ -57,8 +57,15 @@ FIELD_SPECS = {
         FieldSpec("bin_new", integer=True, doc="the bin a particle's own limits ask for (before the limiter)"),
         FieldSpec("tick_start", integer=True, doc="start of the particle's step, in ticks of the block"),
         FieldSpec("tick_end", integer=True, doc="end of the particle's step, in ticks of the block"),
+        FieldSpec("dv_owed", True, doc="pair kicks received during the step, paid at its end (individual time steps)"),
+        FieldSpec("du_owed", doc="the same for u"),
+        FieldSpec("dx_owed", True, doc="the displacement the owed kicks would have made by the step's end"),
+        FieldSpec("a_grav", True, doc="gravitational part of a (individual time steps: kicked per particle)"),
     )
 }
+
+
+PERMUTE_GROUP = 16  # fields per permutation kernel
 
 
 class ParticleStore:
@@ -138,14 +145,16 @@ class ParticleStore:
 
     def permute(self, order, n: int) -> None:
         """Reorder every field on the device: entry s becomes old entry ``order[s]`` (``order``
-        an i32 field holding a permutation of 0..n-1). One kernel per set of fields, built
-        when the set changes. Only for a store made ``permutable``."""
+        an i32 field holding a permutation of 0..n-1). Kernels of up to ``PERMUTE_GROUP`` fields
+        (Taichi unrolls each), built when the set of fields changes. Only for a store made ``permutable``."""
         if not self._scratch:
             raise RuntimeError("permute(): this particle store was not made permutable")
         names = tuple(self.fields)
         if self._permute is None or self._permute[0] != names:
-            self._permute = (names, self._permute_kernel([self.fields[k] for k in names]))
-        self._permute[1](order, n)
+            groups = [names[s:s + PERMUTE_GROUP] for s in range(0, len(names), PERMUTE_GROUP)]
+            self._permute = (names, [self._permute_kernel([self.fields[k] for k in g]) for g in groups])
+        for kernel in self._permute[1]:
+            kernel(order, n)
 
     def _permute_kernel(self, fields):
         tmp = [self._scratch[(f.dtype, f.n if hasattr(f, "n") else 0)] for f in fields]

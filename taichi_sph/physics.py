@@ -99,6 +99,19 @@ class Physics:
         """A relaxation holds u (du/dt = 0): it is then not a state variable of the integrators."""
         return self.fixed_energy or self.fixed_temperature is not None
 
+    def time_step_settings(self) -> dict:
+        """The time-step rules the run used (resolved defaults), as reported in summary.json."""
+        out = {"integrator": self.integrator, "timestep": self.timestep,
+               "accel_factor": self.accel_factor,
+               "dt_max": self.dt_max if math.isfinite(self.dt_max) else None, "dt_min": self.dt_min}
+        if self.hydro:
+            out.update(courant_form=self.courant_form, courant=self.courant)
+        if self.timestep == "individual":
+            out["timestep_limiter"] = self.timestep_limiter
+        if self.integrator in ("rkf12", "rkf45", "auto"):
+            out.update(rtol=self.rtol, atol=self.atol)
+        return out
+
     def modules(self) -> list[str]:
         """The physics built, as reported in summary.json."""
         mods = []

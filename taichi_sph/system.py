@@ -71,16 +71,26 @@ class System:
         if self.damping:
             raise ValueError("timestep=individual cannot be combined with damping (a relaxation)")
         self.p.require("active")
+        if self.gravity_on:  # gravity apart from the hydro part of a: the integrator kicks them differently
+            self.p.require("a_grav", like="a")
         self._active_list = ti.field(ti.i32, self.p.capacity)
 
     @ti.kernel
     def _list_active(self, n: ti.i32) -> ti.i32:
+        """List the active particles and zero their a_grav (the gravity solver adds to it)."""
         # The list's order may vary (atomic slots); each target's force does not depend on it.
         self._n_active[None] = 0
         for i in range(n):
             if self.p.active[i]:
                 self._active_list[ti.atomic_add(self._n_active[None], 1)] = i
+                self.p.a_grav[i] = ti.Vector.zero(self.p.real, self.dim)
         return self._n_active[None]
+
+    @ti.kernel
+    def _add_gravity(self, n: ti.i32):
+        for i in range(n):
+            if self.p.active[i]:
+                self.p.a[i] += self.p.a_grav[i]
 
     @staticmethod
     def _h_tol(physics) -> float:
@@ -105,12 +115,16 @@ class System:
         else:
             self.p.a.fill(0.0)
         if self.gravity_on:  # the potential is only needed for diagnostics: see potential()
-            n_active = self._list_active(n) if self.p.has("active") else n
-            if n_active < n:
-                self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a, None, n,
-                                        targets=self._active_list, n_targets=n_active)
-            else:  # all: the direct sum's own order (and its exact momentum in mixed precision)
+            if self._active_list is None:  # all: the direct sum's own order (and its exact momentum in mixed precision)
                 self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a, None, n)
+            else:  # individual time steps: into a_grav of the active, then added to their a
+                n_active = self._list_active(n)
+                if n_active < n:
+                    self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a_grav, None, n,
+                                            targets=self._active_list, n_targets=n_active)
+                else:
+                    self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a_grav, None, n)
+                self._add_gravity(n)
         if self.damping:
             self._damp(n, self.damping)
         self.rate_evaluations += 1

@@ -57,6 +57,9 @@ def test_summary_values(api_run):
     assert np.isfinite(l1) and 0 < l1 < 0.02, l1
     cons = summary["conservation"]
     assert cons["mass"] == 0.0 and cons["energy"] < 5e-3 and cons["momentum"] < 1e-12, cons
+    # the time-step rules as run, defaults resolved (sod: Monaghan's form, C = 0.3)
+    assert summary["time_step"] == {"integrator": "leapfrog", "timestep": "global", "accel_factor": 0.3,
+                                    "dt_max": None, "dt_min": 0.0, "courant_form": "monaghan", "courant": 0.3}
     # the file on disk is the returned summary
     on_disk = json.loads((out / "summary.json").read_text())
     assert on_disk["error"]["L1_density"] == l1

@@ -16,6 +16,33 @@ def _run(scene, timestep, **kw):
     return sim, sim.run()
 
 
+def _run_stirred(scene, **kw):
+    """``scene`` with individual steps and random velocities added (so nothing cancels by symmetry)."""
+    sim = ts.Simulation.from_scene(scene, progress=False, timestep="individual", **kw)
+    arrays = sim.particles()
+    v = arrays["v"]
+    arrays["v"] = v + 0.3 * (np.abs(v).max() + 0.1) * np.random.default_rng(1).normal(size=v.shape)
+    sim.reset(arrays)
+    return sim, sim.run()
+
+
+def test_pair_kicks_conserve_momentum_to_round_off():
+    """Hydro is kicked by pairs: momentum is exact with the bins spread (the per-particle scheme: 2.5e-2)."""
+    sim, summary = _run_stirred("sedov", n=10, t_end=0.02)
+    assert len(summary["counters"]["updates_per_bin"]) >= 3
+    assert summary["conservation"]["momentum"] < 1e-12  # measured 6e-15
+    assert summary["conservation"]["energy"] < 1e-3  # measured 1.9e-4 (the per-particle scheme: 1.1e-3)
+
+
+def test_far_gravity_keeps_angular_momentum_close():
+    """Near gravity is kicked by pairs, far gravity per particle: angular momentum measured 5.4e-7 (the
+    per-particle scheme: 1.3e-5), momentum 3.1e-5 (2.1e-4) on the stirred Evrard collapse."""
+    sim, summary = _run_stirred("evrard", n=12, t_end=0.3)
+    assert len(summary["counters"]["updates_per_bin"]) >= 2
+    assert summary["conservation"]["angular_momentum"] < 3e-6
+    assert summary["conservation"]["momentum"] < 1e-4
+
+
 @pytest.fixture(scope="module")
 def sedov_pair():
     kw = {"n": 14, "t_end": 0.05}

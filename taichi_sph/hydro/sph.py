@@ -223,7 +223,11 @@ class SPHHydro:
 
     # ----------------------------------------------------------------- forces
     @ti.func
-    def _force_work(self, i, j, dx, acc: ti.template()):
+    def pair_force(self, i, j, dx):
+        """The pair (i, j)'s terms of particle i's equations, ``[dv_i/dt (dim), du_i/dt, v_sig]``:
+        zero beyond the support of both (r_ij >= H max(h_i, h_j)) and for r_ij = 0. ``dx = x_i - x_j``.
+        The momentum term is antisymmetric: m_i dv_i/dt = -m_j dv_j/dt to round-off."""
+        out = ti.Vector([0.0] * (self.dim + 2))
         r2 = dx.dot(dx)
         hi = self.p.h[i]
         hj = self.p.h[j]
@@ -251,13 +255,20 @@ class SPHHydro:
                     fa += Pi * dwbar
                     du += 0.5 * Pi * dwbar * vr
                     if ti.static(not self.signal_velocity):
-                        acc[self.dim + 1] = ti.max(acc[self.dim + 1], -mu)
+                        out[self.dim + 1] = -mu
             if ti.static(self.signal_velocity):
-                acc[self.dim + 1] = ti.max(acc[self.dim + 1],
-                                           self.p.cs[i] + self.p.cs[j] - SIGNAL_BETA * ti.min(vr, 0.0))
+                out[self.dim + 1] = self.p.cs[i] + self.p.cs[j] - SIGNAL_BETA * ti.min(vr, 0.0)
             for k in ti.static(range(self.dim)):
-                acc[k] -= mj * fa * er[k]
-            acc[self.dim] += mj * du
+                out[k] = -mj * fa * er[k]
+            out[self.dim] = mj * du
+        return out
+
+    @ti.func
+    def _force_work(self, i, j, dx, acc: ti.template()):
+        f = self.pair_force(i, j, dx)
+        for k in ti.static(range(self.dim + 1)):
+            acc[k] += f[k]
+        acc[self.dim + 1] = ti.max(acc[self.dim + 1], f[self.dim + 1])
 
     @ti.kernel
     def compute_forces(self, n: ti.i32):

@@ -15,20 +15,36 @@ One call of :meth:`step` advances to the next tick at which some particle's step
   (v += a delta, u += du/dt delta, h and rho by div v), so inactive neighbours are seen at the
   current time;
 * the *active* particles (their step ends now) get density, EOS, hydro forces and gravity
-  (gravity from all particles onto the active ones); the others keep a, du/dt;
-* closing half-kick of the active, v = v^{1/2} + a L/2 (L their step), new bins, opening
-  half-kick v^{1/2} = v + a dt_new/2 (Phantom's KDK, Price et al. 2018 eqs. 68-71, per particle).
+  (gravity from all particles onto the active ones); the others keep a, du/dt; new bins;
+* kicks. Each active particle gets the classic per-particle KDK kicks, closing and opening
+  half-kicks a L/2 (L its step; Phantom's KDK, Price et al. 2018 eqs. 68-71, per particle), so a
+  particle moves with the balance of all its forces (pressure against gravity in a planet). On
+  top of that, the pairs within the hydro support (hydro terms and the near part of gravity) are
+  accounted as *pairs*: a pair (i, j) has an event whenever one of the two is active, and at each
+  event both members are owed the pair's terms times the same weights, (t - t_prev)/2 closing and
+  (t_next - t)/2 opening (t_prev the later of the two steps' starts, t_next the earlier of their
+  ends). A particle is paid what it is owed at the end of its own step, less what its classic kicks
+  already gave it, and moved by the displacement those kicks would have made since they were owed.
+  So by the end of every step each particle has received exactly its pairs' impulses, each pair
+  equal and opposite and along r_ij: the near forces conserve momentum and angular momentum as
+  with global steps (the classic scheme loses both through the pairs whose members are kicked at
+  different times). Paying immediately instead (the textbook pair scheme) splits a planet's
+  balanced forces in time and drifts its energy (benz1986: 1.1e-2 over 24 h against 2.1e-3).
+  Far gravity (a_grav minus the near pairs, tapered to 0 at the support) stays per particle.
 
 Time-step limiter: a particle's step is at most ``Physics.timestep_limiter`` = 2^l (default 4, l = 2)
 times its neighbours' (Saitoh & Makino 2009, ApJ 697, L99): a new bin is no coarser than the finest
 neighbour's minus l, and an inactive neighbour more than l bins coarser than an active particle is
 woken (Durier & Dalla Vecchia 2012, MNRAS 419, 465): its step is cut to end when the active one's
-next step ends; its opening kick and drift are corrected to the shortened step when it ends.
+next step ends. A woken particle's gravity kick and drift are corrected to the shortened step when it
+ends. Its pairs' last opening kicks assumed the planned interval: at the wake-up, every pair whose next
+event moves earlier gives back the excess (the pair's terms now times half the ticks cut), on both
+members alike, so conservation is kept.
 
-With every particle in bin 0 this is the global KDK step. Momentum is no longer conserved to
-round-off (pairs are not updated together; the error is second order in the step, and mostly from
-hydro pairs in different bins, so a limiter of 1 reduces it); energy and momentum are measured as in
-every run.
+With every particle in bin 0 this is the global KDK step (to round-off). Far gravity between
+particles in different bins is still kicked at each member's own steps, so momentum is not conserved
+exactly (the error is second order in the step and small, since far forces change slowly); energy,
+momentum and angular momentum are measured as in every run.
 """
 import math
 
@@ -52,7 +68,14 @@ class LeapfrogBins(Leapfrog):
         super().__init__(system)
         system.use_active_set()
         self.limiter_bins = int(math.log2(system.physics.timestep_limiter))  # read when the kernels compile
-        self.p.require("time_bin", "bin_new", "tick_start", "tick_end", "dt_i")
+        self.p.require("time_bin", "bin_new", "tick_start", "tick_end", "dt_i", "dv_owed", "dx_owed")
+        if self.energy:
+            self.p.require("du_owed")
+        self.gravity = system.gravity_on
+        d = system.dim
+        self._kick = ti.Vector.field(3 * d + 2, ti.f64, system.p.capacity)  # one step's pair kicks (see _pair_kicks)
+        self._beside = ti.field(ti.i32, system.p.capacity)  # 1: an inactive particle with a pair event now
+        self._end_before = ti.field(ti.i32, system.p.capacity)  # tick_end before this tick's wake-ups
         self.tick = 0  # ticks of the current block done; 0: at a block boundary (synchronised)
         self.block = 0.0  # the current block's length Delta (time units)
         self.block_to_output = False
@@ -97,8 +120,10 @@ class LeapfrogBins(Leapfrog):
             if self.p.active[j]:
                 kj = self.p.bin_new[j]
             acc[0] = ti.max(acc[0], kj)
-            if not self.p.active[j] and kj < acc[1] - self.limiter_bins:  # too coarse beside i: wake it
-                ti.atomic_min(self.p.tick_end[j], ti.cast(acc[2], ti.i32))
+            if not self.p.active[j]:
+                self._beside[j] = 1  # the pair has an event now: j is kicked too
+                if kj < acc[1] - self.limiter_bins:  # too coarse beside i: wake it
+                    ti.atomic_min(self.p.tick_end[j], ti.cast(acc[2], ti.i32))
 
     @ti.kernel
     def _limit(self, n: ti.i32, tick: ti.i32):
@@ -112,18 +137,128 @@ class LeapfrogBins(Leapfrog):
                                                     self._limit_work, acc)
                 self.p.time_bin[i] = ti.min(ti.max(k, ti.cast(acc[0], ti.i32) - self.limiter_bins), K_MAX)
 
+    @ti.func
+    def _mark_work(self, i, j, dx, acc: ti.template()):
+        hs = self.system.hydro.support * ti.max(self.p.h[i], self.p.h[j])
+        if dx.dot(dx) < hs * hs:
+            self._beside[j] = 1
+
     @ti.kernel
-    def _open(self, n: ti.i32, tick: ti.i32, tick_dt: ti.f64):
-        """Opening half-kick of the active particles for their new steps."""
+    def _mark_woken(self, n: ti.i32):
+        """Give the particles woken now, and their neighbours, a pair event (their pairs' excess)."""
+        for i in range(n):
+            if self.p.tick_end[i] < self._end_before[i] and not self.p.active[i]:
+                acc = ti.Vector([0])
+                self.system.grid.for_each_neighbour(i, self.p.x[i], self.system.hydro.support * self.p.h[i],
+                                                    self._mark_work, acc)
+
+    @ti.kernel
+    def _set_ends(self, n: ti.i32, tick: ti.i32):
+        """The end of each active particle's new step."""
         for i in range(n):
             if self.p.active[i]:
-                length = 1 << (K_MAX - self.p.time_bin[i])
-                self.p.tick_start[i] = tick
-                self.p.tick_end[i] = tick + length
-                half = 0.5 * length * tick_dt
-                self.p.v_half[i] = self.p.v[i] + half * self.p.a[i]
-                if ti.static(self.energy):
-                    self.p.u_half[i] = self.p.u[i] + half * self.p.dudt[i]
+                self.p.tick_end[i] = tick + (1 << (K_MAX - self.p.time_bin[i]))
+
+    @ti.func
+    def _pair_kick_work(self, i, j, dx, acc: ti.template()):
+        """Pair (i, j)'s kick of i in ticks, acc = [closing dv (d), du, opening dv (d), du, near gravity (d),
+        tick]: the pairs within the hydro support, gravity's included (see _apply_kicks). A pair with no
+        event but cut short by a wake-up gives back its last opening kick's excess (with today's terms)."""
+        d = ti.static(self.system.dim)
+        event = self.p.active[i] or self.p.active[j]
+        excess = 0  # ticks by which a wake-up cut the interval the pair's last opening kick assumed
+        if not event:
+            excess = (ti.min(self._end_before[i], self._end_before[j])
+                      - ti.min(self.p.tick_end[i], self.p.tick_end[j]))
+        if j != i and (event or excess > 0):
+            f = self.system.hydro.pair_force(i, j, dx)
+            if ti.static(self.gravity):
+                r2 = ti.cast(dx.dot(dx), ti.f64)
+                hi = ti.cast(self.p.h[i], ti.f64)
+                hj = ti.cast(self.p.h[j], ti.f64)
+                reach = self.system.hydro.support * ti.max(hi, hj)
+                if r2 > 0.0 and r2 < reach * reach:
+                    r = ti.sqrt(r2)
+                    g, _ = self.system.gravity.softening.pair(r, 1.0 / r, 2.0 / (hi + hj), ti.f64)
+                    q = r / reach  # the near share tapers smoothly to 0 at the support (no jump when a pair leaves)
+                    w = -self.system.gravity.G * ti.cast(self.p.m[j], ti.f64) * g * (1.0 - q * q * (3.0 - 2.0 * q))
+                    for k in ti.static(range(d)):
+                        f[k] += w * dx[k]
+                        acc[2 * d + 2 + k] += w * dx[k]
+            tick = ti.cast(acc[3 * d + 2], ti.i32)
+            wc = 0.0
+            wo = 0.0
+            if event:
+                wc = 0.5 * ti.cast(tick - ti.max(self.p.tick_start[i], self.p.tick_start[j]), ti.f64)
+                wo = 0.5 * ti.cast(ti.min(self.p.tick_end[i], self.p.tick_end[j]) - tick, ti.f64)
+            wc -= 0.5 * ti.cast(excess, ti.f64)
+            for k in ti.static(range(d)):
+                acc[k] += wc * f[k]
+                acc[d + 1 + k] += wo * f[k]
+            acc[d] += wc * f[d]
+            acc[2 * d + 1] += wo * f[d]
+
+    @ti.kernel
+    def _pair_kicks(self, n: ti.i32, tick: ti.i32):
+        """Sum the pair kicks of every particle with an event now (active, or beside one)."""
+        d = ti.static(self.system.dim)
+        for i in range(n):
+            if self.p.active[i] or self._beside[i]:
+                acc = ti.Vector([0.0] * (3 * d + 3))
+                acc[3 * d + 2] = ti.cast(tick, ti.f64)
+                self.system.grid.for_each_neighbour(i, self.p.x[i], self.system.hydro.support * self.p.h[i],
+                                                    self._pair_kick_work, acc)
+                for k in ti.static(range(3 * d + 2)):
+                    self._kick[i][k] = acc[k]
+
+    @ti.kernel
+    def _apply_kicks(self, n: ti.i32, tick: ti.i32, close_dt: ti.f64, open_dt: ti.f64):
+        """Closing and opening kicks (tick lengths close_dt, open_dt: the block's, or 0 for none): the
+        pair kicks of :meth:`_pair_kicks` and the per-particle gravity kicks of the active particles,
+        whose new steps start now."""
+        d = ti.static(self.system.dim)
+        for i in range(n):
+            active = self.p.active[i]
+            if active or self._beside[i]:
+                k = self._kick[i]
+                dv_c = ti.Vector.zero(ti.f64, d)
+                dv_o = ti.Vector.zero(ti.f64, d)
+                for c in ti.static(range(d)):
+                    dv_c[c] = k[c] * close_dt
+                    dv_o[c] = k[d + 1 + c] * open_dt
+                if active:
+                    far = ti.Vector.zero(ti.f64, d)  # gravity beyond the near pairs: kicked per particle
+                    if ti.static(self.gravity):
+                        far = ti.cast(self.p.a_grav[i], ti.f64)
+                        for c in ti.static(range(d)):
+                            far[c] -= k[2 * d + 2 + c]
+                        if open_dt > 0.0:  # kept for a woken particle's correction (a block's end keeps the total)
+                            self.p.a_grav[i] = ti.cast(far, self.p.real)
+                    half_o = 0.5 * (self.p.tick_end[i] - tick) * open_dt
+                    if close_dt > 0.0:  # (at a block's start the velocity is already synchronised)
+                        half_c = 0.5 * (tick - self.p.tick_start[i]) * close_dt
+                        self.p.v[i] = self.p.v_half[i] + dv_c + self.p.dv_owed[i] + half_c * far
+                        if ti.static(self.energy):
+                            self.p.u[i] = self.p.u_half[i] + k[d] * close_dt + self.p.du_owed[i]
+                    a = ti.cast(self.p.a[i], ti.f64)
+                    self.p.v_half[i] = self.p.v[i] + half_o * a  # the classic opening kick: a L_new / 2
+                    self.p.dv_owed[i] = dv_o - half_o * (a - far)  # the pairs' own opening, less what was paid
+                    self.p.dx_owed[i] = self.p.dv_owed[i] * ((self.p.tick_end[i] - tick) * open_dt)
+                    if ti.static(self.energy):
+                        self.p.u_half[i] = self.p.u[i] + half_o * self.p.dudt[i]
+                        self.p.du_owed[i] = k[2 * d + 1] * open_dt - half_o * self.p.dudt[i]
+                    self.p.tick_start[i] = tick
+                else:  # a pair event mid-step: owed, paid at the step's end
+                    if self.p.tick_end[i] < self._end_before[i]:  # woken now: the owed kicks act for less time
+                        self.p.dx_owed[i] -= self.p.dv_owed[i] * ((self._end_before[i] - self.p.tick_end[i]) * close_dt)
+                    self.p.dv_owed[i] += dv_c + dv_o
+                    self.p.dx_owed[i] += (dv_c + dv_o) * ((self.p.tick_end[i] - tick) * close_dt)
+                    if ti.static(self.energy):
+                        self.p.du_owed[i] += k[d] * close_dt + k[2 * d + 1] * open_dt
+
+    def _kick_pairs(self, n: int, tick: int, close_dt: float, open_dt: float) -> None:
+        self._pair_kicks(n, tick)
+        self._apply_kicks(n, tick, close_dt, open_dt)
 
     @ti.kernel
     def _next_tick(self, n: ti.i32) -> ti.i32:
@@ -134,8 +269,9 @@ class LeapfrogBins(Leapfrog):
 
     @ti.kernel
     def _drift(self, n: ti.i32, tick_next: ti.i32, delta: ti.f64, tick_dt: ti.f64):
-        """Drift all by delta; flag the particles whose step ends at tick_next; correct the kick and
-        drift of a woken particle to its shortened step (before its a is replaced)."""
+        """Drift all by delta; flag the particles whose step ends at tick_next and count them per bin;
+        correct the gravity kick and drift of a woken particle to its shortened step (before its
+        a_grav is replaced; its pairs are corrected in :meth:`_pair_kicks`)."""
         for k in range(K_MAX + 2):
             self._bin_count[k] = 0
         for i in range(n):
@@ -144,9 +280,12 @@ class LeapfrogBins(Leapfrog):
             if ti.static(self.energy):
                 self.p.u[i] += delta * self.p.dudt[i]
             self.system.hydro.predict_density(i, delta)
+            self._beside[i] = 0
+            self._end_before[i] = self.p.tick_end[i]
             ends = self.p.tick_end[i] == tick_next
             self.p.active[i] = ti.select(ends, 1, 0)
             if ends:
+                ti.atomic_add(self._bin_count[self.p.time_bin[i]], 1)
                 planned = 1 << (K_MAX - self.p.time_bin[i])
                 done = tick_next - self.p.tick_start[i]
                 if done < planned:  # woken: the opening kick assumed the planned step
@@ -154,19 +293,16 @@ class LeapfrogBins(Leapfrog):
                     cut = 0.5 * (planned - done) * tick_dt
                     self.p.v_half[i] -= cut * self.p.a[i]
                     self.p.x[i] -= (cut * done * tick_dt) * self.p.a[i]
+                    near = self.p.a[i]  # the pairs' share is owed back (their kicks are paid in full)
+                    if ti.static(self.gravity):
+                        near -= self.p.a_grav[i]
+                    self.p.dv_owed[i] += cut * near
+                    self.p.dx_owed[i] += (cut * done * tick_dt) * near
                     if ti.static(self.energy):
                         self.p.u_half[i] -= cut * self.p.dudt[i]
-
-    @ti.kernel
-    def _close(self, n: ti.i32, tick: ti.i32, tick_dt: ti.f64):
-        """Closing half-kick of the active particles; count them per bin."""
-        for i in range(n):
-            if self.p.active[i]:
-                half = 0.5 * (tick - self.p.tick_start[i]) * tick_dt
-                self.p.v[i] = self.p.v_half[i] + half * self.p.a[i]
-                if ti.static(self.energy):
-                    self.p.u[i] = self.p.u_half[i] + half * self.p.dudt[i]
-                ti.atomic_add(self._bin_count[self.p.time_bin[i]], 1)
+                        self.p.du_owed[i] += cut * self.p.dudt[i]
+                self.p.x[i] += self.p.dx_owed[i]  # where the owed kicks would have taken it
+                self.p.dx_owed[i] = ti.Vector.zero(self.p.real, self.system.dim)
 
     @ti.kernel
     def _deepest_bin(self, n: ti.i32) -> ti.i32:
@@ -188,7 +324,8 @@ class LeapfrogBins(Leapfrog):
         self.system.hydro.build_grid(n)  # the limiter's neighbours at the current positions and h
         self._own_bins(n, block, 0, 1)
         self._limit(n, 0)
-        self._open(n, 0, block / 2.0 ** K_MAX)
+        self._set_ends(n, 0)
+        self._kick_pairs(n, 0, 0.0, block / 2.0 ** K_MAX)  # opening kicks only
 
     def step(self, dt_max: float) -> float:
         n = self.system.n
@@ -199,7 +336,6 @@ class LeapfrogBins(Leapfrog):
         delta = (nxt - self.tick) * tick_dt
         self._drift(n, nxt, delta, tick_dt)
         self.system.rates()
-        self._close(n, nxt, tick_dt)
         counts = self._bin_count.to_numpy()
         self.bin_updates = [a + int(b) for a, b in zip(self.bin_updates, counts[: K_MAX + 1])]
         self.updates += int(counts[: K_MAX + 1].sum())
@@ -207,7 +343,8 @@ class LeapfrogBins(Leapfrog):
         self.substeps += 1
         self.accepted += 1
         self.system.timestep()  # every particle's own limit, dt_i
-        if nxt == 1 << K_MAX:  # the block's end: all synchronised
+        if nxt == 1 << K_MAX:  # the block's end: all synchronised (the next block's opening kicks in _start_block)
+            self._kick_pairs(n, nxt, tick_dt, 0.0)
             self.tick = 0
             if self.block_to_output:  # the exact time left, not the sum of the sub-steps' round-off
                 delta = dt_max
@@ -215,7 +352,9 @@ class LeapfrogBins(Leapfrog):
             self.tick = nxt
             self._own_bins(n, self.block, nxt, 0)
             self._limit(n, nxt)
-            self._open(n, nxt, tick_dt)
+            self._mark_woken(n)
+            self._set_ends(n, nxt)
+            self._kick_pairs(n, nxt, tick_dt, tick_dt)
         self.dt_next = self.block / 2.0 ** int(self._deepest_bin(n))  # the smallest step in use
         return delta
 

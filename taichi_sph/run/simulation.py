@@ -680,6 +680,7 @@ class Simulation:
             "precision": self.backend.precision,
             "units": self.setup.units.name,
             "modules": physics.modules(),
+            "time_step": physics.time_step_settings(),
             "gravity_precision": physics.gravity_precision if physics.gravity_softening else None,
             "counters": self.integrator.counters(),
             "dt_min": dt_min_seen if math.isfinite(dt_min_seen) else None,
