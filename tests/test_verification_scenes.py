@@ -6,9 +6,14 @@ values measured at exactly these parameters (f64, CPU), with a margin; the
 measured values are quoted next to each threshold. They check that a run
 completes without NaN, conserves energy, and that its errors against the exact
 solution are finite and of the size expected at this resolution: they are
-smoke tests of the scenes and their metrics, not convergence studies.
+smoke tests of the scenes and their metrics, not convergence studies. The same
+runs in f32 (the GPU precision, in one subprocess: this session's runtime is
+f64) must give the same errors to a few 1e-4.
 """
+import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -175,3 +180,47 @@ def test_toro_123_near_vacuum_completes():
     assert err["L1_velocity"] < 0.05 and err["L1_pressure"] < 0.03, err  # measured 0.019, 0.011
     # the centre empties towards the exact rho* = 0.0219 (measured minimum 0.105)
     assert p["rho"].min() < 0.2
+
+
+# ----------------------------------------------------------------------- f32
+F32_RUNS = {  # fixture -> (scene, parameters, error keys, f32 energy bound)
+    "noh_2d": ("noh", {"dim": 2, "n": 40, "t_end": 0.6, "n_snapshots": 2},
+               ("post_shock_density_rel_error", "shock_radius_rel_error", "L1_density", "L1_velocity"),
+               3.5e-4),  # measured 1.17e-4, as f64
+    "gresho": ("gresho", {"n": 24, "t_end": 0.2, "n_snapshots": 2}, ("L1_v_phi", "L1_density", "peak_v_phi"),
+               3e-6),  # measured 1.02e-6 (f64 1.05e-6)
+    "evrard": ("evrard", {"n": 12, "t_end": 0.3, "n_snapshots": 2}, ("initial_potential_energy",),
+               4e-3),  # measured 1.25e-3, as f64
+    "toro_strong_shock": ("toro", {"test": 3, "n": 100, "n_snapshots": 1}, ("L1_density", "L1_velocity", "L1_pressure"),
+                          3e-5),  # measured 9.3e-6 (f64 9.6e-6)
+}
+
+_F32_SCRIPT = """
+import json, sys
+import taichi_sph as ts
+out = {}
+for name, (scene, kw) in json.loads(sys.argv[1]).items():
+    s = ts.Simulation.from_scene(scene, progress=False, precision="f32", **kw).run()
+    out[name] = {k: s.get(k) for k in ("status", "precision", "error", "conservation")}
+print(json.dumps(out))
+"""
+
+
+@pytest.fixture(scope="module")
+def f32_runs():
+    runs = {name: (scene, kw) for name, (scene, kw, *_rest) in F32_RUNS.items()}
+    proc = subprocess.run([sys.executable, "-c", _F32_SCRIPT, json.dumps(runs)], capture_output=True, text=True,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("name", list(F32_RUNS))
+def test_f32_gives_the_f64_errors(f32_runs, name, request):
+    """Measured: every error within 3.3e-5 of the f64 run's (relative)."""
+    _scene, _kw, keys, energy_bound = F32_RUNS[name]
+    s32, (s64, _, _) = f32_runs[name], request.getfixturevalue(name)
+    assert s32["status"] == "completed" and s32["precision"] == "f32"
+    for key in keys:
+        assert s32["error"][key] == pytest.approx(s64["error"][key], rel=3e-4), key
+    assert s32["conservation"]["energy"] < energy_bound, s32["conservation"]
