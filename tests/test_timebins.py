@@ -59,8 +59,8 @@ def test_sedov_same_errors_fewer_updates(sedov_pair):
     # measured (n = 14): 0.14 of the all-active updates, 5.2x fewer than the global run's
     assert c["particle_updates"] < 0.3 * glob["steps"] * glob["n_particles"]
     assert len(c["updates_per_bin"]) >= 4  # the bins really spread
-    # energy: measured 6.3e-4 (global 5.2e-4); the scene's requirement is 0.5%
-    assert ind["conservation"]["energy"] < 2e-3
+    # energy: measured 1.7e-4 (global 5.2e-4; per-particle kicks 6.3e-4)
+    assert ind["conservation"]["energy"] < 6e-4
 
 
 def _check_limiter(sim, limit_bins):

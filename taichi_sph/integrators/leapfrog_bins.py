@@ -26,20 +26,21 @@ One call of :meth:`step` advances to the next tick at which some particle's step
   ends). A particle is paid what it is owed at the end of its own step, less what its classic kicks
   already gave it, and moved by the displacement those kicks would have made since they were owed.
   So by the end of every step each particle has received exactly its pairs' impulses, each pair
-  equal and opposite and along r_ij: the near forces conserve momentum and angular momentum as
-  with global steps (the classic scheme loses both through the pairs whose members are kicked at
-  different times). Paying immediately instead (the textbook pair scheme) splits a planet's
-  balanced forces in time and drifts its energy (benz1986: 1.1e-2 over 24 h against 2.1e-3).
+  equal and opposite and along r_ij: the near forces conserve momentum to round-off, and angular
+  momentum nearly (its partners saw the particle where it was, not where the owed kicks would have
+  put it); the classic scheme loses both through the pairs whose members are kicked at different
+  times. Paying immediately instead (the textbook pair scheme) splits a planet's
+  balanced forces in time and drifts its energy (benz1986: 1.1e-2 over 24 h against 1.5e-3).
   Far gravity (a_grav minus the near pairs, tapered to 0 at the support) stays per particle.
 
 Time-step limiter: a particle's step is at most ``Physics.timestep_limiter`` = 2^l (default 4, l = 2)
 times its neighbours' (Saitoh & Makino 2009, ApJ 697, L99): a new bin is no coarser than the finest
 neighbour's minus l, and an inactive neighbour more than l bins coarser than an active particle is
 woken (Durier & Dalla Vecchia 2012, MNRAS 419, 465): its step is cut to end when the active one's
-next step ends. A woken particle's gravity kick and drift are corrected to the shortened step when it
-ends. Its pairs' last opening kicks assumed the planned interval: at the wake-up, every pair whose next
-event moves earlier gives back the excess (the pair's terms now times half the ticks cut), on both
-members alike, so conservation is kept.
+next step ends. A woken particle's classic kick and drift are corrected to the shortened step when it
+ends (the near pairs' share is owed back: their impulses are paid in full). Their last opening
+impulses assumed the planned interval: at the wake-up, every pair whose next event moves earlier gives
+back the excess (the pair's terms now times half the ticks cut), on both members alike.
 
 With every particle in bin 0 this is the global KDK step (to round-off). Far gravity between
 particles in different bins is still kicked at each member's own steps, so momentum is not conserved
