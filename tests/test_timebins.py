@@ -27,16 +27,16 @@ def _run_stirred(scene, **kw):
 
 
 def test_pair_kicks_conserve_momentum_to_round_off():
-    """Hydro is kicked by pairs: momentum is exact with the bins spread (the per-particle scheme: 2.5e-2)."""
+    """Hydro pairs are accounted as pairs: momentum is exact with the bins spread (per-particle kicks: 2.5e-2)."""
     sim, summary = _run_stirred("sedov", n=10, t_end=0.02)
     assert len(summary["counters"]["updates_per_bin"]) >= 3
-    assert summary["conservation"]["momentum"] < 1e-12  # measured 6e-15
-    assert summary["conservation"]["energy"] < 1e-3  # measured 1.9e-4 (the per-particle scheme: 1.1e-3)
+    assert summary["conservation"]["momentum"] < 1e-12  # measured 2.6e-14
+    assert summary["conservation"]["energy"] < 1e-3  # measured 3.3e-4 (the per-particle scheme: 1.1e-3)
 
 
 def test_far_gravity_keeps_angular_momentum_close():
-    """Near gravity is kicked by pairs, far gravity per particle: angular momentum measured 5.4e-7 (the
-    per-particle scheme: 1.3e-5), momentum 3.1e-5 (2.1e-4) on the stirred Evrard collapse."""
+    """Near gravity is accounted by pairs, far gravity kicked per particle: on the stirred Evrard collapse
+    angular momentum measured 5.2e-7 (per-particle kicks: 1.3e-5), momentum 3.0e-5 (2.1e-4)."""
     sim, summary = _run_stirred("evrard", n=12, t_end=0.3)
     assert len(summary["counters"]["updates_per_bin"]) >= 2
     assert summary["conservation"]["angular_momentum"] < 3e-6

@@ -223,52 +223,57 @@ class SPHHydro:
 
     # ----------------------------------------------------------------- forces
     @ti.func
-    def pair_force(self, i, j, dx):
-        """The pair (i, j)'s terms of particle i's equations, ``[dv_i/dt (dim), du_i/dt, v_sig]``:
-        zero beyond the support of both (r_ij >= H max(h_i, h_j)) and for r_ij = 0. ``dx = x_i - x_j``.
-        The momentum term is antisymmetric: m_i dv_i/dt = -m_j dv_j/dt to round-off."""
+    def in_support(self, i, j, r2):
+        """Whether a pair at squared distance r2 has SPH terms: r_ij < H max(h_i, h_j)."""
+        return r2 < (self.support * ti.max(self.p.h[i], self.p.h[j])) ** 2
+
+    @ti.func
+    def pair_force(self, i, j, dx, r2):
+        """The pair (i, j)'s terms of particle i's equations, ``[dv_i/dt (dim), du_i/dt, v_sig]``, for
+        ``dx = x_i - x_j``, r2 = |dx|^2 > 0 and the pair :meth:`in_support`. The momentum term is
+        antisymmetric: m_i dv_i/dt = -m_j dv_j/dt to round-off."""
         out = ti.Vector([0.0] * (self.dim + 2))
-        r2 = dx.dot(dx)
         hi = self.p.h[i]
         hj = self.p.h[j]
-        if r2 > 0.0 and r2 < (self.support * ti.max(hi, hj)) ** 2:
-            r = ti.sqrt(r2)
-            er = dx * (1.0 / r)
-            dwi = self.kernel.dw_dr_ih(r, 1.0 / hi)
-            dwj = self.kernel.dw_dr_ih(r, 1.0 / hj)
-            Ai = self.p.pterm[i]
-            Aj = self.p.pterm[j]
-            mj = self.p.m[j]
-            vij = self.p.v[i] - self.p.v[j]
-            vr = vij.dot(er)
-            fa = Ai * dwi + Aj * dwj
-            du = Ai * dwi * vr
-            if ti.static(self.use_viscosity):
-                if vr < 0.0:
-                    hij = 0.5 * (hi + hj)
-                    mu = hij * vr * r / (r * r + self.eta2 * hij * hij)
-                    cbar = 0.5 * (self.p.cs[i] + self.p.cs[j])
-                    rhobar = 0.5 * (self.p.rho[i] + self.p.rho[j])
-                    Pi = (-self.alpha * cbar * mu + self.beta * mu * mu) / rhobar
-                    Pi *= 0.5 * (self.p.balsara[i] + self.p.balsara[j])
-                    dwbar = 0.5 * (dwi + dwj)
-                    fa += Pi * dwbar
-                    du += 0.5 * Pi * dwbar * vr
-                    if ti.static(not self.signal_velocity):
-                        out[self.dim + 1] = -mu
-            if ti.static(self.signal_velocity):
-                out[self.dim + 1] = self.p.cs[i] + self.p.cs[j] - SIGNAL_BETA * ti.min(vr, 0.0)
-            for k in ti.static(range(self.dim)):
-                out[k] = -mj * fa * er[k]
-            out[self.dim] = mj * du
+        r = ti.sqrt(r2)
+        er = dx * (1.0 / r)
+        dwi = self.kernel.dw_dr_ih(r, 1.0 / hi)
+        dwj = self.kernel.dw_dr_ih(r, 1.0 / hj)
+        Ai = self.p.pterm[i]
+        Aj = self.p.pterm[j]
+        mj = self.p.m[j]
+        vij = self.p.v[i] - self.p.v[j]
+        vr = vij.dot(er)
+        fa = Ai * dwi + Aj * dwj
+        du = Ai * dwi * vr
+        if ti.static(self.use_viscosity):
+            if vr < 0.0:
+                hij = 0.5 * (hi + hj)
+                mu = hij * vr * r / (r * r + self.eta2 * hij * hij)
+                cbar = 0.5 * (self.p.cs[i] + self.p.cs[j])
+                rhobar = 0.5 * (self.p.rho[i] + self.p.rho[j])
+                Pi = (-self.alpha * cbar * mu + self.beta * mu * mu) / rhobar
+                Pi *= 0.5 * (self.p.balsara[i] + self.p.balsara[j])
+                dwbar = 0.5 * (dwi + dwj)
+                fa += Pi * dwbar
+                du += 0.5 * Pi * dwbar * vr
+                if ti.static(not self.signal_velocity):
+                    out[self.dim + 1] = -mu
+        if ti.static(self.signal_velocity):
+            out[self.dim + 1] = self.p.cs[i] + self.p.cs[j] - SIGNAL_BETA * ti.min(vr, 0.0)
+        for k in ti.static(range(self.dim)):
+            out[k] = -mj * fa * er[k]
+        out[self.dim] = mj * du
         return out
 
     @ti.func
     def _force_work(self, i, j, dx, acc: ti.template()):
-        f = self.pair_force(i, j, dx)
-        for k in ti.static(range(self.dim + 1)):
-            acc[k] += f[k]
-        acc[self.dim + 1] = ti.max(acc[self.dim + 1], f[self.dim + 1])
+        r2 = dx.dot(dx)
+        if r2 > 0.0 and self.in_support(i, j, r2):
+            f = self.pair_force(i, j, dx, r2)
+            for k in ti.static(range(self.dim + 1)):
+                acc[k] += f[k]
+            acc[self.dim + 1] = ti.max(acc[self.dim + 1], f[self.dim + 1])
 
     @ti.kernel
     def compute_forces(self, n: ti.i32):

@@ -114,9 +114,7 @@ class LeapfrogBins(Leapfrog):
 
     @ti.func
     def _limit_work(self, i, j, dx, acc: ti.template()):
-        r2 = dx.dot(dx)
-        hs = self.system.hydro.support * ti.max(self.p.h[i], self.p.h[j])
-        if r2 < hs * hs and j != i:
+        if j != i and self.system.hydro.in_support(i, j, dx.dot(dx)):
             kj = self.p.time_bin[j]
             if self.p.active[j]:
                 kj = self.p.bin_new[j]
@@ -140,8 +138,7 @@ class LeapfrogBins(Leapfrog):
 
     @ti.func
     def _mark_work(self, i, j, dx, acc: ti.template()):
-        hs = self.system.hydro.support * ti.max(self.p.h[i], self.p.h[j])
-        if dx.dot(dx) < hs * hs:
+        if self.system.hydro.in_support(i, j, dx.dot(dx)):
             self._beside[j] = 1
 
     @ti.kernel
@@ -171,24 +168,22 @@ class LeapfrogBins(Leapfrog):
         if not event:
             excess = (ti.min(self._end_before[i], self._end_before[j])
                       - ti.min(self.p.tick_end[i], self.p.tick_end[j]))
-        if j != i and (event or excess > 0):
-            f = self.system.hydro.pair_force(i, j, dx)
+        r2 = dx.dot(dx)
+        if (event or excess > 0) and r2 > 0.0 and self.system.hydro.in_support(i, j, r2):
+            f = self.system.hydro.pair_force(i, j, dx, r2)
             if ti.static(self.gravity):
-                r2 = ti.cast(dx.dot(dx), ti.f64)
+                r = ti.sqrt(ti.cast(r2, ti.f64))
                 hi = ti.cast(self.p.h[i], ti.f64)
                 hj = ti.cast(self.p.h[j], ti.f64)
-                reach = self.system.hydro.support * ti.max(hi, hj)
-                if r2 > 0.0 and r2 < reach * reach:
-                    r = ti.sqrt(r2)
-                    g, _ = self.system.gravity.softening.pair(r, 1.0 / r, 2.0 / (hi + hj), ti.f64)
-                    q = r / reach  # the near share tapers smoothly to 0 at the support (no jump when a pair leaves)
-                    w = -self.system.gravity.G * ti.cast(self.p.m[j], ti.f64) * g * (1.0 - q * q * (3.0 - 2.0 * q))
-                    for k in ti.static(range(d)):
-                        f[k] += w * dx[k]
-                        acc[2 * d + 2 + k] += w * dx[k]
+                g, _ = self.system.gravity.softening.pair(r, 1.0 / r, 2.0 / (hi + hj), ti.f64)
+                q = r / (self.system.hydro.support * ti.max(hi, hj))  # the near share tapers to 0 at the support
+                w = -self.system.gravity.G * ti.cast(self.p.m[j], ti.f64) * g * (1.0 - q * q * (3.0 - 2.0 * q))
+                for k in ti.static(range(d)):
+                    f[k] += w * dx[k]
+                    acc[2 * d + 2 + k] += w * dx[k]
             tick = ti.cast(acc[3 * d + 2], ti.i32)
-            wc = 0.0
-            wo = 0.0
+            wc = ti.f64(0.0)
+            wo = ti.f64(0.0)
             if event:
                 wc = 0.5 * ti.cast(tick - ti.max(self.p.tick_start[i], self.p.tick_start[j]), ti.f64)
                 wo = 0.5 * ti.cast(ti.min(self.p.tick_end[i], self.p.tick_end[j]) - tick, ti.f64)
