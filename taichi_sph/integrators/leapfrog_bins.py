@@ -74,7 +74,7 @@ class LeapfrogBins(Leapfrog):
             self.p.require("du_owed")
         self.gravity = system.gravity_on
         d = system.dim
-        self._kick = ti.Vector.field(3 * d + 2, ti.f64, system.p.capacity)  # one step's pair kicks (see _pair_kicks)
+        self._pair_sums = ti.Vector.field(3 * d + 2, ti.f64, system.p.capacity)  # one step's pair kicks (see _pair_kicks)
         self._beside = ti.field(ti.i32, system.p.capacity)  # 1: an inactive particle with a pair event now
         self._end_before = ti.field(ti.i32, system.p.capacity)  # tick_end before this tick's wake-ups
         self.tick = 0  # ticks of the current block done; 0: at a block boundary (synchronised)
@@ -205,7 +205,7 @@ class LeapfrogBins(Leapfrog):
                 self.system.grid.for_each_neighbour(i, self.p.x[i], self.system.hydro.support * self.p.h[i],
                                                     self._pair_kick_work, acc)
                 for k in ti.static(range(3 * d + 2)):
-                    self._kick[i][k] = acc[k]
+                    self._pair_sums[i][k] = acc[k]
 
     @ti.kernel
     def _apply_kicks(self, n: ti.i32, tick: ti.i32, close_dt: ti.f64, open_dt: ti.f64):
@@ -216,7 +216,7 @@ class LeapfrogBins(Leapfrog):
         for i in range(n):
             active = self.p.active[i]
             if active or self._beside[i]:
-                k = self._kick[i]
+                k = self._pair_sums[i]
                 dv_c = ti.Vector.zero(ti.f64, d)
                 dv_o = ti.Vector.zero(ti.f64, d)
                 for c in ti.static(range(d)):
