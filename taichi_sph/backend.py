@@ -3,6 +3,11 @@
 Taichi fields cannot outlive a second ``ti.init`` (touching one segfaults), so the
 whole package goes through :func:`init`, which initialises once and refuses a
 conflicting second request instead of silently re-initialising.
+
+Compiled kernels are cached on disk (:func:`cache_dir`, up to ``CACHE_BYTES``). On the CPU,
+Taichi's own IR optimisations (``advanced_optimization``) are off: LLVM's optimiser does the
+work that matters there, the kernels run as fast either way, and compiling takes about half
+as long (measurements in docs/architecture.md, "Compile time").
 """
 from __future__ import annotations
 
@@ -39,6 +44,7 @@ class Backend:
 
 
 _current: Backend | None = None
+CACHE_BYTES = 1 << 30  # the kernel cache's size limit (Taichi's default, 100 MB, is less than the test suite compiles)
 
 
 def cache_dir() -> Path:
@@ -80,6 +86,8 @@ def init(arch: str | None = None, precision: str | None = None) -> Backend:
         default_ip=ti.i32,
         offline_cache=True,
         offline_cache_file_path=str(cache),
+        offline_cache_max_size_of_files=CACHE_BYTES,
+        advanced_optimization=arch != "cpu",
         log_level=ti.WARN,
         random_seed=0,
     )

@@ -1,8 +1,17 @@
 """One Taichi runtime for the whole test session (a second ti.init would invalidate fields).
 
 Arch and precision come from TAICHI_SPH_ARCH / TAICHI_SPH_PRECISION (default cpu, f64).
+Under pytest-xdist (the README's ``-n auto``) each worker process gets its share of the cores
+for its kernels and for the runs it starts in subprocesses (``TI_CPU_MAX_NUM_THREADS``), so the
+workers compile in parallel without oversubscribing the machine while kernels run.
 """
+import os
+
 import pytest
+
+_workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+if _workers > 1:
+    os.environ.setdefault("TI_CPU_MAX_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // _workers)))
 
 from taichi_sph import backend
 
