@@ -17,7 +17,7 @@ the seed's outcome: disk mass, its iron fraction and impactor share, escaping ma
 bound angular momentum, and the largest bound clump.
 """
 import taichi_sph
-from taichi_sph.recipes.impact import impact_parameters, impact_setup
+from taichi_sph.recipes.impact import check_impact, impact_parameters, impact_setup
 from taichi_sph.params import Param
 
 B_DEFAULT = 0.7  # a grazing impact with about the Earth-Moon angular momentum (docstring)
@@ -28,6 +28,8 @@ PARAMETERS = [
     Param("target_mass", 1.0, "proto-Earth mass", unit="M_earth", low=0.01, high=10.0),
     *impact_parameters(n=3008, b=B_DEFAULT, v_imp_vesc=1.0),
 ]
+
+check = check_impact  # constraints between parameters, before anything is built
 
 
 def setup(p):

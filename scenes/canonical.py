@@ -6,11 +6,13 @@ speed, starting 1 h before contact (docs/physics.md section 9).
 """
 import taichi_sph
 from taichi_sph.recipes.impact import (CANONICAL_B, CANONICAL_IMPACTOR_MASS, CANONICAL_TARGET_MASS,
-                                       impact_parameters, impact_setup)
+                                       check_impact, impact_parameters, impact_setup)
 
 DESCRIPTION = "canonical Canup-type impact: 0.887 + 0.133 M_earth, 45 degrees, v = v_esc"
 
 PARAMETERS = impact_parameters(n=3008, b=CANONICAL_B, v_imp_vesc=1.0)
+
+check = check_impact  # constraints between parameters, before anything is built
 
 
 def setup(p):

@@ -9,12 +9,14 @@ impact summary adds the disk's vapour fraction (entropy lever rule on the table'
 """
 import taichi_sph
 from taichi_sph.recipes.impact import (CANONICAL_B, CANONICAL_IMPACTOR_MASS, CANONICAL_TARGET_MASS,
-                                       impact_parameters, impact_setup)
+                                       check_impact, impact_parameters, impact_setup)
 
 DESCRIPTION = "canonical impact with ANEOS forsterite mantles and Fe85Si15 cores: 0.887 + 0.133 M_earth, 45 deg"
 
 PARAMETERS = impact_parameters(n=3008, b=CANONICAL_B, v_imp_vesc=1.0, core_material="ANEOS_Fe85Si15",
                                mantle_material="ANEOS_forsterite")
+
+check = check_impact  # constraints between parameters, before anything is built
 
 
 def setup(p):

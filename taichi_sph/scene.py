@@ -6,7 +6,10 @@ A scene file declares
 * ``PARAMETERS`` -- a list of :class:`~taichi_sph.params.Param` (defaults, units, ranges);
 * ``setup(p) -> Setup`` -- given the resolved parameters, the physics switches and the
   initial particles (numpy, internal units), and ``monitors`` such as ``error``,
-  the scene's metrics against its exact solution.
+  the scene's metrics against its exact solution;
+* optionally ``check(p)`` -- constraints between resolved parameters, raising
+  :class:`~taichi_sph.params.ParameterError`; :meth:`Scene.resolve` calls it, so bad input is
+  refused before anything is built or compiled.
 
 and ends with ``if __name__ == "__main__": taichi_sph.cli.scene_main(__file__)`` so it
 also runs as a script.
@@ -73,9 +76,13 @@ class Scene:
         self.module = module
         self.description = getattr(module, "DESCRIPTION", "")
         self.parameters = list(module.PARAMETERS)
+        self._check = getattr(module, "check", None)
 
     def resolve(self, overrides: dict) -> dict:
-        return resolve(self.parameters, overrides)
+        params = resolve(self.parameters, overrides)
+        if self._check is not None:
+            self._check(params)
+        return params
 
     def setup(self, params: dict) -> Setup:
         return self.module.setup(params)

@@ -24,6 +24,7 @@ import pytest
 
 import taichi_sph as ts
 from taichi_sph import backend, cli
+from taichi_sph.integrators import make_integrator
 from taichi_sph.run import simulation
 from taichi_sph.io.checkpoint import (
     CheckpointError,
@@ -336,7 +337,10 @@ def test_every_integrator_resumes_bit_identically(integrator, timestep, tmp_path
     """A hydro run (sedov, 12^3) stopped at step 6 and resumed from its checkpoint ends bit-identical
     to an uninterrupted run, for the adaptive and predictor-corrector integrators too (their error
     scales are deterministic sums: taichi_sph.reduce) and for individual time steps (the bins, ticks
-    and kick state are particle fields; the block is the integrator's state)."""
+    and kick state are particle fields; the block is the integrator's state). The resume gets a new
+    integrator object, so nothing but the checkpoint carries its state: with global steps on the same
+    System, every particle field scrambled (its compiled kernels kept: fast); with the bins, which add
+    particle fields, in a new Simulation. Fresh processes resume in (b)."""
     if backend.current().arch != "cpu":
         pytest.skip("bit-identical restarts are promised on the CPU backend")
     params = {**PARAMS, "t_end": "0.02", "integrator": integrator, "rtol": "1e-4", "timestep": timestep}
@@ -360,7 +364,12 @@ def test_every_integrator_resumes_bit_identically(integrator, timestep, tmp_path
     sim.integrator.step = step
     with pytest.raises(RunInterrupted):
         sim.run(out=out, checkpoint_every=3)
-    resumed = ts.Simulation.from_scene("sedov", progress=False, **params)
+    if timestep == "global":
+        resumed = sim
+        scramble(resumed)
+        resumed.integrator = make_integrator(integrator, resumed.system)
+    else:
+        resumed = ts.Simulation.from_scene("sedov", progress=False, **params)
     resumed.run(out=out, checkpoint_every=3, resume=True)
     assert_same_particles(resumed, ref)
     assert_same_snapshots(out, ref)

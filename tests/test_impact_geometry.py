@@ -317,10 +317,16 @@ def test_L_total_fixes_the_angular_momentum_about_the_centre_of_mass():
                          t_before=1.0, units=PLANETARY)
 
 
-def test_b_and_L_total_are_exclusive():
+def test_b_and_L_total_are_exclusive(capsys):
+    """Refused when the parameters are resolved, before a body is settled or a kernel compiled (exit 2)."""
+    from taichi_sph import cli
+    from taichi_sph.params import ParameterError
     from taichi_sph.scene import load_scene
 
-    scene = load_scene("benz1986")
-    p = scene.resolve({"b": "0.5", "L_total": "1.2", "n": "200"})
-    with pytest.raises(ValueError, match="b and L_total"):
-        scene.setup(p)
+    for scene in ("benz1986", "canonical"):
+        with pytest.raises(ParameterError, match="b and L_total"):
+            load_scene(scene).resolve({"b": "0.5", "L_total": "1.2", "n": "200"})
+        assert load_scene(scene).resolve({"L_total": "1.2"})["b"] is None
+    rc = cli.main(["run", "benz1986", "--set", "b=0.5", "--set", "L_total=1.2", "--out", "/nonexistent/never"])
+    err = capsys.readouterr().err
+    assert rc == cli.EXIT_BAD_INPUT and "b and L_total" in err and len(err.strip().splitlines()) == 1

@@ -10,6 +10,8 @@ import pytest
 
 import taichi_sph as ts
 from taichi_sph.kernels import make_kernel
+from taichi_sph.params import ParameterError
+from taichi_sph.scene import load_scene
 
 
 def test_seed_numerics_preset_runs_with_fixed_h():
@@ -29,9 +31,9 @@ def test_seed_numerics_preset_runs_with_fixed_h():
 
 
 def test_seed_numerics_refuses_individual_steps():
-    with pytest.raises(ValueError, match="numerics=seed"):
-        ts.Simulation.from_scene("benz1986", progress=False, n=400, t_end=0.2, numerics="seed",
-                                 timestep="individual")
+    """Refused when the parameters are resolved, before a body is settled."""
+    with pytest.raises(ParameterError, match="numerics=seed"):
+        load_scene("benz1986").resolve({"n": "400", "numerics": "seed", "timestep": "individual"})
 
 
 @pytest.mark.parametrize("dim", [1, 2, 3])

@@ -138,6 +138,19 @@ SEED_NUMERICS = {"kernel": "exponential", "integrator": "auto", "rtol": 1e-5, "a
 SEED_H_SCALE = 0.3 / 1.2
 
 
+def check_impact(p) -> None:
+    """Constraints between an impact scene's parameters (the scenes' ``check``: refused before any body
+    is settled)."""
+    from ..params import ParameterError
+
+    if p["b"] is not None and p["L_total"] is not None:
+        raise ParameterError("parameters b and L_total: give one of them (b fixes the angle, L_total the angular "
+                             "momentum)")
+    if p["numerics"] == "seed" and p.get("timestep") == "individual":
+        raise ParameterError("numerics=seed takes the seed's integrator (auto, global steps): drop "
+                             "timestep=individual")
+
+
 def impact_setup(p, target_mass, impactor_mass, b_default):
     """Setup of an impact scene from its resolved parameters and the two masses (Earth masses);
     ``b_default``: the impact parameter when neither b nor L_total is given."""
@@ -147,10 +160,9 @@ def impact_setup(p, target_mass, impactor_mass, b_default):
     from ..units import R_EARTH
     from .planet import load_body, planet_physics, settled_planet
 
+    check_impact(p)
     seed_numerics = p["numerics"] == "seed"
     if seed_numerics:
-        if p.get("timestep") == "individual":
-            raise ValueError("numerics=seed takes the seed's integrator (auto, global steps): drop timestep=individual")
         p = {**p, **SEED_NUMERICS}
     total = target_mass + impactor_mass
     n_imp = max(100, int(round(p["n"] * impactor_mass / total)))
@@ -164,9 +176,6 @@ def impact_setup(p, target_mass, impactor_mass, b_default):
                                          kernel="cubic_spline" if seed_numerics else p["kernel"],
                                          core_material=p["core_material"], mantle_material=p["mantle_material"],
                                          temperature=p["temperature"], tables=p["eos_tables"], **seed))
-    if p["b"] is not None and p["L_total"] is not None:
-        raise ValueError("parameters b and L_total: give one of them (b fixes the angle, L_total the angular "
-                         "momentum)")
     L_total = None if p["L_total"] is None else p["L_total"] * L_EM / PLANETARY.angular_momentum
     b = b_default if p["b"] is None and L_total is None else p["b"]
     v_contact = p["v_imp"] * 1e3 / PLANETARY.velocity if p["v_imp"] else None
