@@ -3,7 +3,10 @@
 One object owns every per-particle field of a run. Fields are allocated once,
 to capacity (Taichi fields cannot be resized), and only those the run's physics
 asks for: a gravity-only orbit has no density or internal energy, a shock tube
-no potential. Host code reads and writes them as numpy arrays by name.
+no potential. Host code reads and writes them as numpy arrays by name: many
+fields at once through one kernel per group of fields (:meth:`ParticleStore.read`,
+:meth:`ParticleStore.write`), since Taichi's own ``to_numpy``/``from_numpy``
+compile a kernel per field and direction (~0.1 s each, cold) for every new store.
 """
 
 from dataclasses import dataclass
@@ -66,6 +69,7 @@ FIELD_SPECS = {
 
 
 PERMUTE_GROUP = 16  # fields per permutation kernel
+TRANSFER_GROUP = 16  # fields per host-transfer kernel (read/write)
 
 
 class ParticleStore:
@@ -88,6 +92,7 @@ class ParticleStore:
         self.np_real = backend.current().numpy_real
         self.fields: dict[str, ti.Field] = {}
         self._permute = None  # (field names, kernel) of the last permute()
+        self._transfers = {}  # (to_host, field names) -> [(names, kernel)], see _transfer_kernels
         self.require(*names)
         # permute()'s scratch, one field per kind, allocated with the store's own fields: a field made
         # after a kernel ran costs Taichi a new SNode tree, of which a process has a few hundred
@@ -120,28 +125,116 @@ class ParticleStore:
     def has(self, name: str) -> bool:
         return name in self.fields
 
+    def layout(self, name: str) -> tuple[tuple[int, ...], np.dtype]:
+        """Shape (capacity rows) and numpy dtype of a field's whole array."""
+        field = self.fields[name]
+        integer = field.dtype == ti.i32
+        shape = (self.capacity, field.n) if hasattr(field, "n") else (self.capacity,)
+        return shape, np.dtype(np.int32 if integer else self.np_real)
+
     def load(self, arrays: dict[str, np.ndarray]) -> None:
         """Set the particle count and copy numpy arrays (internal units) into fields."""
         n = len(next(iter(arrays.values())))
         if n > self.capacity:
             raise ValueError(f"{n} particles exceed the store's capacity {self.capacity}")
+        self.write(arrays, n)
         self.n = n
-        for name, values in arrays.items():
-            field = self.fields[name]
-            spec = FIELD_SPECS.get(name)
-            values = np.asarray(values)
-            if values.shape[0] != n:
-                raise ValueError(f"particle field {name!r} has {values.shape[0]} rows, expected {n}")
-            full = field.to_numpy()
-            full[:n] = values.reshape(full[:n].shape)
-            field.from_numpy(full.astype(np.int32 if spec and spec.integer else full.dtype))
 
     def get(self, name: str) -> np.ndarray:
         """A copy of the first ``n`` entries of a field."""
         return self.fields[name].to_numpy()[: self.n]
 
     def export(self, names=None) -> dict[str, np.ndarray]:
-        return {k: self.get(k) for k in (names or self.fields)}
+        """Copies of the first ``n`` entries of the fields ``names`` (default all)."""
+        return self.read(names)
+
+    def read(self, names=None, rows: int | None = None) -> dict[str, np.ndarray]:
+        """Copies of the first ``rows`` (default ``n``) entries of the fields ``names`` (default all)."""
+        names = tuple(names or self.fields)
+        rows = self.n if rows is None else int(rows)
+        out = {}
+        for group, cols, kernel in self._transfer_kernels(True, names):
+            reals, ints = (np.zeros((rows, max(c, 1)), dtype) for c, dtype in zip(cols, (self.np_real, np.int32)))
+            kernel(reals, ints, rows)
+            for name, integer, off, ncomp in group:
+                buf = ints if integer else reals
+                out[name] = buf[:, off].copy() if ncomp == 0 else buf[:, off:off + ncomp].copy()
+        return out
+
+    def write(self, arrays: dict[str, np.ndarray], rows: int) -> None:
+        """Copy ``arrays`` (name -> ``rows`` entries) into the first ``rows`` entries of their fields;
+        the entries beyond stay as they are."""
+        checked = {}
+        for name, values in arrays.items():
+            shape, dtype = self.layout(name)
+            values = np.asarray(values)
+            if values.shape[0] != rows:
+                raise ValueError(f"particle field {name!r} has {values.shape[0]} rows, expected {rows}")
+            checked[name] = values.reshape((rows, *shape[1:])).astype(dtype, copy=False)
+        for group, cols, kernel in self._transfer_kernels(False, tuple(checked)):
+            reals, ints = (np.zeros((rows, max(c, 1)), dtype) for c, dtype in zip(cols, (self.np_real, np.int32)))
+            for name, integer, off, ncomp in group:
+                buf = ints if integer else reals
+                if ncomp == 0:
+                    buf[:, off] = checked[name]
+                else:
+                    buf[:, off:off + ncomp] = checked[name]
+            kernel(reals, ints, rows)
+
+    def _transfer_kernels(self, to_host: bool, names: tuple):
+        """[(group, (real columns, int columns), kernel)] copying the fields ``names`` between the store
+        and two host buffers (reals, ints; one column per component), up to ``TRANSFER_GROUP`` fields a
+        kernel; ``group``: (name, integer, first column, components or 0 for a scalar) per field.
+        Built once per set of names and direction."""
+        key = (to_host, names)
+        if key not in self._transfers:
+            kernels = []
+            for s in range(0, len(names), TRANSFER_GROUP):
+                group, cols = [], [0, 0]
+                for name in names[s:s + TRANSFER_GROUP]:
+                    field = self.fields[name]
+                    integer = field.dtype == ti.i32
+                    ncomp = field.n if hasattr(field, "n") else 0
+                    group.append((name, integer, cols[integer], ncomp))
+                    cols[integer] += max(ncomp, 1)
+                kernels.append((group, tuple(cols), self._transfer_kernel(to_host, group)))
+            self._transfers[key] = kernels
+        return self._transfers[key]
+
+    def _transfer_kernel(self, to_host: bool, group):
+        fields = [self.fields[name] for name, *_ in group]
+        spec = [(integer, off, ncomp) for _, integer, off, ncomp in group]
+
+        @ti.kernel
+        def transfer(reals: ti.types.ndarray(ndim=2), ints: ti.types.ndarray(ndim=2), rows: ti.i32):
+            for i in range(rows):
+                for k in ti.static(range(len(fields))):
+                    integer, off, ncomp = ti.static(spec[k])
+                    if ti.static(ncomp == 0):
+                        if ti.static(to_host):
+                            if ti.static(integer):
+                                ints[i, off] = fields[k][i]
+                            else:
+                                reals[i, off] = fields[k][i]
+                        else:
+                            if ti.static(integer):
+                                fields[k][i] = ints[i, off]
+                            else:
+                                fields[k][i] = reals[i, off]
+                    else:
+                        for c in ti.static(range(ncomp)):
+                            if ti.static(to_host):
+                                if ti.static(integer):
+                                    ints[i, off + c] = fields[k][i][c]
+                                else:
+                                    reals[i, off + c] = fields[k][i][c]
+                            else:
+                                if ti.static(integer):
+                                    fields[k][i][c] = ints[i, off + c]
+                                else:
+                                    fields[k][i][c] = reals[i, off + c]
+
+        return transfer
 
     def permute(self, order, n: int) -> None:
         """Reorder every field on the device: entry s becomes old entry ``order[s]`` (``order``

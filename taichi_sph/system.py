@@ -251,11 +251,11 @@ class System:
 
     def diagnostics(self) -> dict:
         """Mass, momentum, angular momentum (about the origin) and energies, in f64 on the host."""
-        m = self.p.get("m").astype(np.float64)
-        x = self.p.get("x").astype(np.float64)
-        v = self.p.get("v").astype(np.float64)
+        state = {k: a.astype(np.float64) for k, a in self.p.read(("m", "x", "v", "u") if self.hydro_on
+                                                                 else ("m", "x", "v")).items()}
+        m, x, v = state["m"], state["x"], state["v"]
         ekin = 0.5 * float(np.sum(m * np.sum(v * v, axis=1)))
-        eint = float(np.sum(m * self.p.get("u"))) if self.hydro_on else 0.0
+        eint = float(np.sum(m * state["u"])) if self.hydro_on else 0.0
         epot = 0.5 * float(np.sum(m * self.potential())) if self.gravity_on else 0.0
         x3 = np.zeros((len(m), 3))
         v3 = np.zeros((len(m), 3))

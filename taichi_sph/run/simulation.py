@@ -258,7 +258,7 @@ class Simulation:
         if self.out is None:
             raise ValueError("save_checkpoint needs an output folder (run(out=...))")
         t_end, n_out = self._schedule
-        fields = {name: f.to_numpy() for name, f in self.system.p.fields.items()}
+        fields = self.system.p.read(rows=self.system.p.capacity)
         path = write_checkpoint(checkpoint_path(self.out, self.steps), fields, self._checkpoint_meta(t_end, n_out))
         self._last_ckpt_step = self.steps
         self._last_ckpt_wall = time.perf_counter()
@@ -304,12 +304,11 @@ class Simulation:
                 else:
                     like = "x" if values.ndim == 2 else ("id" if values.dtype.kind in "iu" else "m")
                     p.require(name, like=like)
-            current = p.fields[name].to_numpy()
-            if current.shape != values.shape or current.dtype != values.dtype:
+            shape, dtype = p.layout(name)
+            if shape != values.shape or dtype != values.dtype:
                 raise ResumeError(f"{where}: field {name!r} is {values.dtype}{values.shape} there, "
-                                  f"{current.dtype}{current.shape} here")
-        for name, values in ckpt.particles.items():
-            p.fields[name].from_numpy(np.ascontiguousarray(values))
+                                  f"{dtype}{shape} here")
+        p.write(ckpt.particles, p.capacity)
         p.n = int(meta["n"])
         self.integrator.restore(meta["integrator_state"])
         self._resume_integrator()
