@@ -222,27 +222,22 @@ class DirectGravity(GravitySolver):
         return potential_energy(m, pot, n)
 
     # ------------------------------------------------------------ source order
-    def _sort_sources(self, x, m, h, n: int, bits: int) -> None:
-        self._bounding_box(x, n)
-        self._cell_keys(x, n, bits)
-        self._scan_cells(8 ** bits)
-        self._scatter(n)
-        self._tile_boxes(x, h, n)
-        self._copy_sources(x, m, h, n)
-
     @ti.kernel
-    def _bounding_box(self, x: ti.template(), n: ti.i32):
+    def _sort_sources(self, x: ti.template(), m: ti.template(), h: ti.template(), n: ti.i32, bits: ti.i32):
+        """Sources in Morton order of cells of the bounding box (2^bits per side), their tile and block
+        boxes, and their copies in the pair precision. One kernel (its loops run one after another):
+        at small N each launch's host overhead, not the loops, is the cost."""
+        # the bounding box
         self.box[0] = ti.Vector([1e300, 1e300, 1e300], ti.f64)
         self.box[1] = ti.Vector([-1e300, -1e300, -1e300], ti.f64)
         for i in range(n):
             for c in ti.static(range(self.dim)):
                 ti.atomic_min(self.box[0][c], ti.cast(x[i][c], ti.f64))
                 ti.atomic_max(self.box[1][c], ti.cast(x[i][c], ti.f64))
-
-    @ti.kernel
-    def _cell_keys(self, x: ti.template(), n: ti.i32, bits: ti.i32):
+        # each particle's cell key, and the particles per cell
         side = 1 << bits
-        for k in range((1 << (3 * bits)) + 1):
+        n_cells = 1 << (3 * bits)
+        for k in range(n_cells + 1):
             self.cell_start[k] = 0
         for i in range(n):
             key = 0
@@ -255,39 +250,19 @@ class DirectGravity(GravitySolver):
                 key |= _spread_bits(cell) << c
             self.key[i] = key
             ti.atomic_add(self.cell_start[key + 1], 1)
-
-    @ti.kernel
-    def _scan_cells(self, n_cells: ti.i32):
         ti.loop_config(serialize=True)  # cell_start[k] = particles in cells < k
         for k in range(n_cells):
             self.cell_start[k + 1] += self.cell_start[k]
-
-    @ti.kernel
-    def _scatter(self, n: ti.i32):
-        # stable on the CPU (a serial pass: the same order every run, so sums are bit-reproducible);
-        # on a GPU the order inside a cell follows the atomics
+        # scatter: stable on the CPU (a serial pass: the same order every run, so sums are
+        # bit-reproducible); on a GPU the order inside a cell follows the atomics
         if ti.static(backend.current().arch == "cpu"):
             ti.loop_config(serialize=True)
         for i in range(n):
             slot = ti.atomic_add(self.cell_start[self.key[i]], 1)
             self.order[slot] = i
-
-    @ti.kernel
-    def _copy_sources(self, x: ti.template(), m: ti.template(), h: ti.template(), n: ti.i32):
-        T = self.pair_type
-        for k in range(n):
-            i = self.order[k]
-            centre = self.block_c[k // (TILE * BLOCK_TILES)]
-            for c in ti.static(range(self.dim)):
-                self.sx[c][k] = ti.cast(ti.cast(x[i][c], ti.f64) - centre[c], T)  # differenced in f64, then cast
-            for c in ti.static(range(self.dim, 3)):
-                self.sx[c][k] = T(0.0)
-            self.sm[k] = ti.cast(m[i], T)
-            self.sh[k] = ti.cast(h[i], T)
-
-    @ti.kernel
-    def _tile_boxes(self, x: ti.template(), h: ti.template(), n: ti.i32):
-        for t in range((n + TILE - 1) // TILE):
+        # tile boxes (and each tile's largest h), then block centres
+        n_tiles = (n + TILE - 1) // TILE
+        for t in range(n_tiles):
             lo = ti.Vector([1e300, 1e300, 1e300], ti.f64)
             hi = -lo
             hmax = ti.f64(0.0)
@@ -303,7 +278,6 @@ class DirectGravity(GravitySolver):
             self.tile_lo[t] = lo
             self.tile_hi[t] = hi
             self.tile_h[t] = hmax
-        n_tiles = (n + TILE - 1) // TILE
         for b in range((n_tiles + BLOCK_TILES - 1) // BLOCK_TILES):
             lo = ti.Vector([1e300, 1e300, 1e300], ti.f64)
             hi = -lo
@@ -311,6 +285,17 @@ class DirectGravity(GravitySolver):
                 lo = ti.min(lo, self.tile_lo[t])
                 hi = ti.max(hi, self.tile_hi[t])
             self.block_c[b] = 0.5 * (lo + hi)
+        # the sources in the pair precision, differenced from their block's centre in f64 first
+        T = self.pair_type
+        for k in range(n):
+            i = self.order[k]
+            centre = self.block_c[k // (TILE * BLOCK_TILES)]
+            for c in ti.static(range(self.dim)):
+                self.sx[c][k] = ti.cast(ti.cast(x[i][c], ti.f64) - centre[c], T)
+            for c in ti.static(range(self.dim, 3)):
+                self.sx[c][k] = T(0.0)
+            self.sm[k] = ti.cast(m[i], T)
+            self.sh[k] = ti.cast(h[i], T)
 
     # ------------------------------------------------------------- pair sums
     @ti.kernel
