@@ -112,21 +112,28 @@ class HashGrid:
             sizes.append(row_s)
             ncell.append(row_n)
         self.cells = cells
-        self.cell_size.from_numpy(np.array(sizes, dtype=self.np_real))
-        self.ncell.from_numpy(np.array(ncell, dtype=np.int32))
         reach = np.array(cells, dtype=np.float64) * supports_per_cell  # no support in level k exceeds this
         upper = reach / scale
         upper[-1] = 1e300
-        self.upper.from_numpy(upper.astype(self.np_real))
-        self.level_reach.from_numpy(reach.astype(self.np_real))
+        reals = np.column_stack([np.array(sizes, dtype=np.float64), upper, reach]).astype(self.np_real)
+        self._set_levels(reals, np.array(ncell, dtype=np.int32))
         if h is None:
             if self._no_h is None:
                 self._no_h = ti.field(self.sorted_pos.dtype, self.capacity)
             self._bin(x, n, self._no_h, 0)
         else:
             self._bin(x, n, h, 1)
-        self._scan()
-        self._scatter(x, n)
+
+    @ti.kernel
+    def _set_levels(self, reals: ti.types.ndarray(ndim=2), ncell: ti.types.ndarray(ndim=2)):
+        """Per level k: cell size per axis, the largest h it takes, the largest support (reals[k] =
+        sizes, upper, reach) and the cells per periodic axis."""
+        for k in range(self.levels):
+            for d in ti.static(range(self.dim)):
+                self.cell_size[k][d] = reals[k, d]
+                self.ncell[k][d] = ncell[k, d]
+            self.upper[k] = reals[k, self.dim]
+            self.level_reach[k] = reals[k, self.dim + 1]
 
     @ti.func
     def cell_of(self, xi, lev):
@@ -170,6 +177,8 @@ class HashGrid:
 
     @ti.kernel
     def _bin(self, x: ti.template(), n: ti.i32, h: ti.template(), by_size: ti.i32):
+        """Bin, count, prefix-sum and scatter the first n particles: one kernel, its loops run one after
+        another (at small N the launches, not the loops, are the cost)."""
         for b in self.bucket_count:
             self.bucket_count[b] = 0
         for k in range(self.levels):
@@ -206,25 +215,21 @@ class HashGrid:
             b = self.bucket_of(self.particle_cell[i], self.particle_level[i])
             self.particle_bucket[i] = b
             ti.atomic_add(self.bucket_count[b], 1)
-
-    @ti.kernel
-    def _scan(self):
-        # Serial exclusive prefix sum (~3.5 ms for 262k buckets on 2 CPU cores; Taichi's PrefixSumExecutor is CUDA/Vulkan only).
+        # serial exclusive prefix sum (~3.5 ms for 262k buckets on 2 CPU cores; Taichi's PrefixSumExecutor
+        # is CUDA/Vulkan only)
         ti.loop_config(serialize=True)
         for b in range(self.levels * self.table_size):
             if b == 0:
                 self.bucket_start[0] = 0
             self.bucket_start[b + 1] = self.bucket_start[b] + self.bucket_count[b]
-
-    @ti.kernel
-    def _scatter(self, x: ti.template(), n: ti.i32):
+        # scatter into the buckets' slices
         for b in self.bucket_count:
             self.bucket_count[b] = 0
         for i in range(n):
             b = self.particle_bucket[i]
             slot = self.bucket_start[b] + ti.atomic_add(self.bucket_count[b], 1)
             self.sorted_index[slot] = i
-        # Insertion sort of each bucket by particle index: a deterministic order.
+        # insertion sort of each bucket by particle index: a deterministic order
         for b in range(self.levels * self.table_size):
             s0 = self.bucket_start[b]
             s1 = self.bucket_start[b + 1]
