@@ -92,7 +92,7 @@ class ParticleStore:
         self.np_real = backend.current().numpy_real
         self.fields: dict[str, ti.Field] = {}
         self._permute = None  # (field names, kernel) of the last permute()
-        self._transfers = {}  # (to_host, field names) -> [(names, kernel)], see _transfer_kernels
+        self._transfers = {}  # (to_host, field names) -> what _transfer_kernels returns
         self.require(*names)
         # permute()'s scratch, one field per kind, allocated with the store's own fields: a field made
         # after a kernel ran costs Taichi a new SNode tree, of which a process has a few hundred
