@@ -256,8 +256,13 @@ def run_scene(scene_ref, args, prog=None, command=None) -> int:
         msg = _check_resume(out, scene, params, args)
         if msg:
             return _bad_input(msg)
+    from .run.folder import RunDirError, refuse_earlier_run
+
+    try:  # before the set-up, which may settle planets for minutes
+        refuse_earlier_run(out, args.resume, args.overwrite)
+    except RunDirError as exc:
+        return _bad_input(str(exc))
     from . import backend
-    from .run.folder import RunDirError
     from .run.simulation import ResumeError, RunDirLocked, RunInterrupted, Simulation
     from .errors import RunFailure
 

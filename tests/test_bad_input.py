@@ -153,6 +153,25 @@ def test_fresh_run_into_an_earlier_run_is_refused(tmp_path):
     assert proc.returncode == 0, proc.stderr
 
 
+def test_earlier_run_is_refused_before_the_set_up(tmp_path, monkeypatch, capsys):
+    """A folder holding an earlier run is refused before the backend starts or the scene is set up
+    (an impact scene would settle both planets first), and nothing in it changes."""
+    from taichi_sph import backend, cli
+
+    out = tmp_path / "earlier"
+    out.mkdir()
+    (out / "summary.json").write_text("{}")
+
+    def no_backend(*args, **kwargs):
+        raise AssertionError("the backend started before the output folder was checked")
+
+    monkeypatch.setattr(backend, "init", no_backend)
+    rc = cli.main(["run", "benz1986", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == cli.EXIT_BAD_INPUT and "holds an earlier run" in err and len(err.strip().splitlines()) == 1
+    assert [p.name for p in out.iterdir()] == ["summary.json"]
+
+
 @pytest.mark.parametrize("where", ["file", "proc", "empty", "readonly"])
 def test_unusable_out_is_one_line_exit_2(where, tmp_path):
     import os

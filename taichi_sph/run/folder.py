@@ -17,6 +17,20 @@ RUN_MARKERS = ("run.json", "summary.json", "log.txt", "failure.json", "checkpoin
 
 def check_out_folder(out: Path, resume: bool, overwrite: bool) -> None:
     """Raise :class:`RunDirError` unless ``out`` can take this run; create it."""
+    refuse_earlier_run(out, resume, overwrite)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".taichi-sph-write-test"
+        probe.touch()
+        probe.unlink()
+    except OSError as exc:
+        raise RunDirError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
+
+
+def refuse_earlier_run(out: Path, resume: bool, overwrite: bool) -> None:
+    """Raise :class:`RunDirError` if ``out`` is not a folder or holds an earlier run that this one
+    would write over (neither ``resume`` nor ``overwrite``); creates nothing, so the command line
+    asks it before a scene is set up."""
     if out.exists() and not out.is_dir():
         raise RunDirError(f"--out {out}: exists and is not a folder")
     if not resume and not overwrite and out.is_dir():
@@ -25,10 +39,3 @@ def check_out_folder(out: Path, resume: bool, overwrite: bool) -> None:
             raise RunDirError(f"--out {out}: holds an earlier run ({', '.join(earlier[:4])}"
                               f"{', ...' if len(earlier) > 4 else ''}); continue it with --resume, "
                               "replace it with --overwrite, or choose another folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".taichi-sph-write-test"
-        probe.touch()
-        probe.unlink()
-    except OSError as exc:
-        raise RunDirError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
