@@ -114,10 +114,12 @@ def test_bad_ic_file_is_one_line_exit_2(case, tmp_path):
     assert not (tmp_path / "o" / "summary.json").exists()
 
 
-def test_missing_target_ic(tmp_path):
-    proc, _ = taichi_sph("run", "benz1986", "--set", f"target_ic={tmp_path / 'none.hdf5'}", "--out",
+@pytest.mark.parametrize("key", ["target_ic", "impactor_ic"])
+def test_missing_body_ic(key, tmp_path):
+    """Refused when the parameters are resolved (the impactor's used to wait until the target was settled)."""
+    proc, _ = taichi_sph("run", "benz1986", "--set", f"{key}={tmp_path / 'none.hdf5'}", "--out",
                          str(tmp_path / "o"), "--quiet")
-    _bad(proc, "none.hdf5", "no such file")
+    _bad(proc, key, "none.hdf5", "no such file")
 
 
 def test_f32_ic_is_converted_in_f64(tmp_path):

@@ -8,6 +8,7 @@ centre-of-mass frame, tagging each particle's origin (0 target, 1 impactor).
 metrics in lunar masses and L_EM.
 """
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -149,6 +150,9 @@ def check_impact(p) -> None:
     if p["numerics"] == "seed" and p.get("timestep") == "individual":
         raise ParameterError("numerics=seed takes the seed's integrator (auto, global steps): drop "
                              "timestep=individual")
+    for key in ("target_ic", "impactor_ic"):  # else the other body may be settled before the error
+        if p[key] and not Path(p[key]).is_file():
+            raise ParameterError(f"parameter {key}: no such file {p[key]!r} (a snapshot or a WoMa/SWIFT IC file)")
 
 
 def impact_setup(p, target_mass, impactor_mass, b_default):
