@@ -17,7 +17,7 @@ import taichi_sph
 from taichi_sph.eos.materials import check_implemented
 from taichi_sph.recipes.impact import impact_monitor
 from taichi_sph.recipes.planet import load_body, planet_physics
-from taichi_sph.params import Param, eos_tables, integration, numerics
+from taichi_sph.params import Param, ParameterError, check_eos_tables, eos_tables, integration, numerics
 from taichi_sph.units import PLANETARY, R_EARTH
 
 DESCRIPTION = "run any SWIFT/WoMa-format HDF5 initial-condition file (Tillotson/ANEOS/SESAME + self-gravity)"
@@ -32,9 +32,14 @@ PARAMETERS = [
 ]
 
 
-def setup(p):
+def check(p):
+    """Constraints between the parameters, before anything is built."""
     if not p["ic"]:
-        raise ValueError("parameter ic is required: --set ic=PATH (a SWIFT/WoMa HDF5 file)")
+        raise ParameterError("parameter ic is required: --set ic=PATH (a SWIFT/WoMa HDF5 file)")
+    check_eos_tables(p)
+
+
+def setup(p):
     body = load_body(p["ic"], units=PLANETARY)
     check_implemented(body.mat, p["ic"])
     arrays = body.arrays()

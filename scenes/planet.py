@@ -18,7 +18,7 @@ import taichi_sph
 from taichi_sph.analysis.profile import profile_errors
 from taichi_sph.eos.materials import names as material_names
 from taichi_sph.recipes.planet import escape_speed, planet_physics, settled_planet
-from taichi_sph.params import Param, eos_tables, integration, numerics
+from taichi_sph.params import Param, check_eos_tables, eos_tables, integration, numerics
 from taichi_sph.units import PLANETARY
 
 DESCRIPTION = "build, settle and evolve one differentiated planet (Tillotson or ANEOS/SESAME, self-gravity)"
@@ -44,6 +44,9 @@ def planet(p):
     return settled_planet(p["mass"], p["core_fraction"], n=p["n"], kernel=p["kernel"],
                           core_material=p["core_material"], mantle_material=p["mantle_material"],
                           tables=p["eos_tables"], **thermal)
+
+
+check = check_eos_tables  # before anything is built
 
 
 def setup(p):

@@ -1,6 +1,7 @@
 """Scene parameters: declared with a default, a unit and an allowed range; checked before any kernel compiles."""
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from . import integrators, kernels
 from .units import parse_quantity
@@ -90,9 +91,18 @@ def gravity_precision(default="mixed"):
 #: Parameters every hydro scene accepts (numerics switches shared by all scenes); ``gravity=True``
 #: adds :func:`gravity_precision`.
 def eos_tables() -> Param:
-    """The ``eos_tables`` parameter of the scenes with planetary materials."""
+    """The ``eos_tables`` parameter of the scenes with planetary materials (see :func:`check_eos_tables`)."""
     return Param("eos_tables", None, "folder holding the SESAME/ANEOS table files (default: WoMa's data "
                  "folder, from pip install -e '.[tables]')", kind=str)
+
+
+def check_eos_tables(p: dict) -> None:
+    """``eos_tables``, when given, must be a folder (also where no material needs a table: a mistyped
+    path is refused rather than ignored)."""
+    folder = p.get("eos_tables")
+    if folder and not Path(folder).is_dir():
+        raise ParameterError(f"parameter eos_tables={folder!r}: no such folder (a folder holding the SESAME/ANEOS "
+                             "table files)")
 
 
 def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravity=False, timestep="global",

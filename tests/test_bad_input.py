@@ -174,6 +174,23 @@ def test_earlier_run_is_refused_before_the_set_up(tmp_path, monkeypatch, capsys)
     assert [p.name for p in out.iterdir()] == ["summary.json"]
 
 
+@pytest.mark.parametrize("scene", ["benz1986", "planet", "ic_file"])
+def test_missing_eos_tables_folder_is_refused_at_once(scene, tmp_path, monkeypatch, capsys):
+    """A mistyped eos_tables folder is refused before anything is built, even where no material needs
+    a table (Tillotson only)."""
+    from taichi_sph import backend, cli
+
+    def no_backend(*args, **kwargs):
+        raise AssertionError("the backend started before the parameters were checked")
+
+    monkeypatch.setattr(backend, "init", no_backend)
+    extra = ["--set", f"ic={tmp_path / 'ic.hdf5'}"] if scene == "ic_file" else []
+    rc = cli.main(["run", scene, "--set", f"eos_tables={tmp_path / 'nowhere'}", *extra, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == cli.EXIT_BAD_INPUT and "eos_tables" in err and "no such folder" in err, err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize("where", ["file", "proc", "empty", "readonly"])
 def test_unusable_out_is_one_line_exit_2(where, tmp_path):
     import os

@@ -142,8 +142,9 @@ SEED_H_SCALE = 0.3 / 1.2
 def check_impact(p) -> None:
     """Constraints between an impact scene's parameters (the scenes' ``check``: refused before any body
     is settled)."""
-    from ..params import ParameterError
+    from ..params import ParameterError, check_eos_tables
 
+    check_eos_tables(p)
     if p["b"] is not None and p["L_total"] is not None:
         raise ParameterError("parameters b and L_total: give one of them (b fixes the angle, L_total the angular "
                              "momentum)")
