@@ -290,11 +290,12 @@ def test_fuzzed_parameter_values(scene, tmp_path):
     from taichi_sph.scene import load_scene
 
     sc = load_scene(scene)
+    base = {"ic": str(tmp_path / "ic.hdf5")} if scene == "ic_file" else {}  # its one required parameter
     rng = random.Random(0)
     for p in sc.parameters:
         for value in rng.sample(_FUZZ, 6):
             try:
-                sc.resolve({p.name: value})
+                sc.resolve({**base, p.name: value})
             except ParameterError as exc:
                 msg = str(exc)
                 assert p.name in msg and "\n" not in msg, msg
