@@ -36,6 +36,7 @@ import taichi as ti
 from .. import backend
 
 _MAX_CELL = 1 << 28  # cell coordinates are clamped here (far-away particles share edge cells)
+_SLACK = 1e-5  # relative: a row this much beyond the reach is still visited (rounding of the cell bounds)
 
 
 @ti.data_oriented
@@ -63,7 +64,6 @@ class HashGrid:
         self.sorted_index = ti.field(ti.i32, capacity)
         self.sorted_cell = ti.Vector.field(dim, ti.i32, capacity)
         self.sorted_pos = ti.Vector.field(dim, real, capacity)
-        self.box = ti.Vector.field(dim, real, ())
         self.cell_size = ti.Vector.field(dim, real, levels)
         self.ncell = ti.Vector.field(dim, ti.i32, levels)  # cells per periodic axis
         self.upper = ti.field(real, levels)  # largest smoothing length a level takes
@@ -76,7 +76,6 @@ class HashGrid:
         self.dense = ti.field(ti.i32, levels)  # 1: the level's box fits the table (no two of its cells share a bucket)
         self.cells = [0.0] * levels
         self._no_h = None  # stands in for h when every particle goes to level 0
-        self.box.from_numpy(np.array(box, dtype=self.np_real))
 
     # ------------------------------------------------------------------ build
     def build(self, x, n, cells, h=None, scale=1.0, supports_per_cell=1.0):
@@ -154,6 +153,15 @@ class HashGrid:
         return c
 
     @ti.func
+    def wrap_near(self, c, lev):
+        """:meth:`wrap` for a cell less than one period outside the box (no integer division)."""
+        for k in ti.static(range(self.dim)):
+            if ti.static(self.periodic[k]):
+                nc = self.ncell[lev][k]
+                c[k] += ti.select(c[k] < 0, nc, 0) - ti.select(c[k] >= nc, nc, 0)
+        return c
+
+    @ti.func
     def cell_key(self, c, lev):
         """Linear index of cell ``c`` in level ``lev``'s padded box of occupied cells (any integer)."""
         key = ti.cast(0, ti.i64)
@@ -170,9 +178,9 @@ class HashGrid:
         """x_i - x_j, by minimum image on periodic axes."""
         d = xi - xj
         for k in ti.static(range(self.dim)):
-            if ti.static(self.periodic[k]):
-                L = self.box[None][k]
-                d[k] -= L * ti.round(d[k] / L)
+            if ti.static(self.periodic[k]):  # the nearest image by floor (ti.round is a library call on the
+                L = ti.static(self.box_lengths[k])  # CPU), the period a compile-time constant (no division)
+                d[k] -= L * ti.floor(d[k] * ti.static(1.0 / L) + 0.5)
         return d
 
     @ti.kernel
@@ -265,11 +273,14 @@ class HashGrid:
     @ti.func
     def _gather_level(self, i, xi, reach, lev, work: ti.template(), acc: ti.template()):
         ci = self.cell_of(xi, lev)
+        u = ti.Vector.zero(ti.i32, self.dim)  # x_i's cell before periodic wrapping (the rows' gaps are from it)
         lo = ti.Vector.zero(ti.i32, self.dim)  # cell offsets from ci within reach, per axis
         hi = ti.Vector.zero(ti.i32, self.dim)
+        whole = ti.Vector.zero(ti.i32, self.dim)  # 1: a periodic axis whose every cell is visited
         n_cells = ti.cast(1, ti.i64)
         for k in ti.static(range(self.dim)):
             size = self.cell_size[lev][k]
+            u[k] = ti.floor(ti.min(ti.max(xi[k] / size, -_MAX_CELL), _MAX_CELL), ti.i32)
             if ti.static(self.periodic[k]):
                 rings = ti.max(1, ti.ceil(reach / size, ti.i32))
                 lo[k] = -rings
@@ -278,6 +289,7 @@ class HashGrid:
                 if 2 * rings + 1 > nc:  # the rings wrap round: visit each cell of the axis once
                     lo[k] = -ci[k]
                     hi[k] = nc - 1 - ci[k]
+                    whole[k] = 1
             else:  # the cells whose slab along k is within reach (the clamp edge keeps one ring), inside
                 lo[k] = -1  # the level's occupied box (the cells beyond are empty)
                 hi[k] = 1
@@ -295,19 +307,20 @@ class HashGrid:
         elif n_cells > 0:  # 0 cells: x_i's reach misses the level's occupied box
             base = lev * self.table_size
             row_len = hi[0] - lo[0] + 1
+            reach2 = (reach * (1.0 + _SLACK)) ** 2  # rows are cut by the reach, with a rounding slack
             for off in ti.grouped(ti.ndrange(*[(lo[k], hi[k] + 1) if k else (0, 1) for k in range(self.dim)])):
-                c = ci + off
-                c[0] = ci[0] + lo[0]  # the row's first cell
-                # distance from x_i to the row across the open axes other than x (cells at the clamp edge never skipped)
+                # distance from x_i to the row (y, z) of cells across the axes other than x, but those whose
+                # every cell is visited and the cells at the clamp edge (never skipped)
                 gap2 = ti.cast(0.0, self.sorted_pos.dtype)
                 for k in ti.static(range(1, self.dim)):
-                    if ti.static(not self.periodic[k]):
-                        if ti.abs(c[k]) < _MAX_CELL:
-                            low = c[k] * self.cell_size[lev][k]
-                            gap = ti.max(0.0, ti.max(low - xi[k], xi[k] - low - self.cell_size[lev][k]))
-                            gap2 += gap * gap
-                if gap2 < reach * reach:
-                    c = self.wrap(c, lev)
+                    if not whole[k] and ti.abs(u[k] + off[k]) < _MAX_CELL:
+                        low = (u[k] + off[k]) * self.cell_size[lev][k]
+                        gap = ti.max(0.0, ti.max(low - xi[k], xi[k] - low - self.cell_size[lev][k]))
+                        gap2 += gap * gap
+                if gap2 < reach2:
+                    c = ci + off
+                    c[0] = ci[0] + lo[0]  # the row's first cell
+                    c = self.wrap_near(c, lev)
                     first = ti.cast(self.cell_key(c, lev) & (self.table_size - 1), ti.i32)
                     contiguous = first + row_len <= self.table_size
                     if ti.static(self.periodic[0]):  # a row that wraps round the period is not one slice
@@ -327,7 +340,7 @@ class HashGrid:
                         for dx in range(row_len):
                             cc = c
                             cc[0] += dx
-                            cc = self.wrap(cc, lev)
+                            cc = self.wrap_near(cc, lev)
                             b = self.bucket_of(cc, lev)
                             for s in range(self.bucket_start[b], self.bucket_start[b + 1]):
                                 if all(self.sorted_cell[s] == cc):
