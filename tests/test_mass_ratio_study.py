@@ -208,6 +208,38 @@ def test_report_and_command_line(tmp_path):
     assert study.main(["--out", str(tmp_path / "empty"), "--plot-only"]) == 2
 
 
+def test_earlier_runs_included_from_a_study_table(tmp_path):
+    """--include: the rows of an earlier report's table join the runs under DIR; a run under DIR
+    replaces the included row of the same series, numerics, seed, ratio, N and time."""
+    constructed_study(tmp_path / "old")
+    old_csv = study.report(tmp_path / "old")[0]
+    new = tmp_path / "new"
+    make_sweep(new, "L_total=1.0", "modern", 0, {0.14: {"disk": 1.9, "disk_p": 1.0, "iron": 0.0, "iron_p": 0.0,
+                                                       "L": 1.0}})
+    make_sweep(new, "L_total=1.2", "modern", 0, {0.14: {"disk": 2.2, "disk_p": 1.8, "iron": 0.0, "iron_p": 0.0,
+                                                       "L": 1.2}})
+    rows = study.report(new, include=[old_csv])[3]
+    assert len(rows) == 14
+    by_key = {(r["series"], r["numerics"], r["seed"], r["mass_ratio"]): r for r in rows}
+    replaced = by_key[("L_total=1.0", "modern", 0, 0.14)]
+    assert replaced["disk_mass_lunar"] == 1.9 and replaced["source"] == ""
+    kept = by_key[("L_total=1.0", "modern", 1, 0.14)]
+    assert kept["disk_mass_lunar"] == pytest.approx(1.7) and kept["source"] == "mass_ratio_study.csv"
+    assert kept["matches_seed"] is True and by_key[("b=0.7", "modern", 0, 0.2)]["status"] == "failed"
+    pts = {(p["series"], p["mass_ratio"]): p for p in study.point_table(rows)
+           if p["numerics"] == "modern"}
+    assert pts[("L_total=1.0", 0.14)]["disk_mass_lunar_mean"] == pytest.approx((1.9 + 1.7 + 2.0) / 3)
+    assert pts[("L_total=1.2", 0.14)]["realisations"] == 1
+    # the command line: a selection applies to the included rows too; bad files are refused (exit 2)
+    assert study.main(["--out", str(new), "--plot-only", "--include", str(old_csv), "--series", "b=0.7"]) == 0
+    assert {r["series"] for r in read_csv(new / "mass_ratio_study.csv")} == {"b=0.7"}
+    assert study.main(["--out", str(tmp_path / "only"), "--plot-only", "--include", str(old_csv)]) == 0
+    assert len(read_csv(tmp_path / "only" / "mass_ratio_study.csv")) == 13
+    (tmp_path / "other.csv").write_text("a,b\n1,2\n")
+    for bad in (tmp_path / "missing.csv", tmp_path / "other.csv"):
+        assert study.main(["--out", str(new), "--plot-only", "--include", str(bad)]) == 2
+
+
 def test_a_tiny_real_study_runs_and_resumes(tmp_path):
     """Two series (L_total = 1.0 L_EM with two realisations, b = 0.7 with one), ratio 0.1, N = 200, 0.05 h:
     the L_total series starts at 1.0 L_EM to 1e-6, the b series elsewhere; the realisations place their

@@ -21,6 +21,7 @@ The study is the product of
     python tools/mass_ratio_study.py --out sweeps/mass_ratio --series L_total=1.0 --numerics modern \\
         --ratios 0.1,0.14,0.16,0.2 --seeds 0,1,2 --workers 1                     # one series, 4 ratios, 3 seeds
     python tools/mass_ratio_study.py --out sweeps/mass_ratio --plot-only        # re-plot whatever is there
+    python tools/mass_ratio_study.py --out DIR --plot-only --include OLD/mass_ratio_study.csv   # with earlier runs
     python tools/mass_ratio_study.py --out sweeps/mass_ratio --scheduler tcp://host:8786   # on a Dask cluster
 
 Layout: one :func:`taichi_sph.sweep.run_sweep` over ``mass_ratio`` per (series, numerics,
@@ -95,7 +96,7 @@ REGIMES = (
     (0.17, math.inf, "> 0.17: < 0.5 M_Moon in orbit", "tab:blue"),
 )
 RUN_COLUMNS = ("series", "numerics", "seed", "mass_ratio", "n_particles", "t_end_h", "L_initial_LEM", *METRICS,
-               "seed_regime", "matches_seed", "matches_seed_periapsis", "status", "run", "message")
+               "seed_regime", "matches_seed", "matches_seed_periapsis", "status", "run", "message", "source")
 SERIES_COLOURS = {"b=0.7": "k", "L_total=1.0": "tab:orange", "L_total=1.2": "tab:purple"}
 EXTRA_COLOURS = ("tab:brown", "tab:cyan", "tab:olive", "tab:pink", "tab:gray")
 NUMERICS_STYLE = {"modern": ("o", "-"), "seed": ("s", "--")}
@@ -346,9 +347,45 @@ def study_table(out, bulk_iron: float = 0.3, selection: dict | None = None, at: 
             row["matches_seed_periapsis"] = matches_seed(q, row, bulk_iron, "periapsis") if done else None
             row["status"], row["message"] = r.get("status", ""), r.get("message", "")
             row["run"] = os.path.relpath(run, out)
+            row["source"] = ""
             if _selected(row, selection):
                 rows.append(row)
     return sorted(rows, key=lambda x: (x["series"], x["numerics"], x["mass_ratio"], x["seed"]))
+
+
+def _run_key(row: dict) -> tuple:
+    t = None if row["t_end_h"] is None else round(row["t_end_h"], 6)
+    return row["series"], row["numerics"], row["seed"], round(row["mass_ratio"], 9), row["n_particles"], t
+
+
+def included_rows(path, bulk_iron: float = 0.3, selection: dict | None = None) -> list[dict]:
+    """The per-run rows of an earlier report's ``*_study.csv`` (runs whose folders are no longer at
+    hand), restricted to ``selection``; ``source`` names the file. The regime columns are worked out
+    again from the measures."""
+    path = Path(path)
+    try:
+        with open(path, newline="") as f:
+            records = list(csv.DictReader(f))
+    except OSError as exc:
+        raise ValueError(f"--include {path}: {exc.strerror}") from None
+    missing = [c for c in ("series", "numerics", "seed", "mass_ratio", "status") if records and c not in records[0]]
+    if not records or missing:
+        raise ValueError(f"--include {path}: not a study table of this tool (no runs, or no {', '.join(missing)})")
+    rows = []
+    for r in records:
+        n = _float(r.get("n_particles"))
+        row = {"series": _series_name(r["series"]), "numerics": r["numerics"], "seed": int(float(r["seed"])),
+               "mass_ratio": float(r["mass_ratio"]), "n_particles": None if n is None else int(n),
+               "t_end_h": _float(r.get("t_end_h")), "L_initial_LEM": _float(r.get("L_initial_LEM")),
+               **{k: _float(r.get(k)) for k in METRICS}, "status": r["status"], "run": r.get("run", ""),
+               "message": r.get("message", ""), "source": r.get("source") or path.name}
+        done = row["status"] == "completed"
+        row["seed_regime"] = regime(row["mass_ratio"])
+        row["matches_seed"] = matches_seed(row["mass_ratio"], row, bulk_iron) if done else None
+        row["matches_seed_periapsis"] = matches_seed(row["mass_ratio"], row, bulk_iron, "periapsis") if done else None
+        if _selected(row, selection or {}):
+            rows.append(row)
+    return rows
 
 
 def _selected(row: dict, selection: dict) -> bool:
@@ -554,11 +591,20 @@ def markdown_table(points: list[dict]) -> str:
 
 
 def report(out, title: str = "", bulk_iron: float = 0.3, selection: dict | None = None, at: float | None = None,
-           name: str = "mass_ratio"):
+           name: str = "mass_ratio", include=()):
     """DIR/<name>_study.csv, DIR/<name>_points.csv and DIR/<name>_study.png from the sweeps under DIR
-    (measures at ``at`` hours, or the runs' ends). Returns (runs csv, points csv, png, rows, points)."""
+    (measures at ``at`` hours, or the runs' ends) and the rows of the earlier study tables ``include``
+    (:func:`included_rows`; a run under DIR replaces an included row of the same series, numerics,
+    seed, ratio, N and time). Returns (runs csv, points csv, png, rows, points)."""
     out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     rows = study_table(out, bulk_iron, selection, at)
+    have = {_run_key(r) for r in rows}
+    for path in include:
+        extra = [r for r in included_rows(path, bulk_iron, selection) if _run_key(r) not in have]
+        have |= {_run_key(r) for r in extra}
+        rows += extra
+    rows.sort(key=lambda x: (x["series"], x["numerics"], x["mass_ratio"], x["seed"]))
     points = point_table(rows, bulk_iron)
     runs_csv = write_csv(rows, out / f"{name}_study.csv", RUN_COLUMNS)
     points_csv = write_csv(points, out / f"{name}_points.csv", point_columns())
@@ -591,6 +637,9 @@ def main(argv=None) -> int:
     ap.add_argument("--at", type=float, default=None, metavar="HOURS",
                     help="the measures at this simulated time (from each run's impact_history) instead of "
                          "at the runs' ends; outputs DIR/mass_ratio_at<HOURS>h_*")
+    ap.add_argument("--include", type=Path, action="append", default=[], metavar="CSV",
+                    help="also tabulate the runs of an earlier report's *_study.csv whose folders are gone "
+                         "(repeatable; a run under DIR takes precedence)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     try:
@@ -623,7 +672,7 @@ def main(argv=None) -> int:
             print(f"mass_ratio_study: error: {exc}", file=sys.stderr)
             return 2
         rc = 0 if all(r.ok for r in results) and len(results) == len(study_sweeps(*plan_args, sets, args.out)) else 3
-    if not find_sweeps(args.out):
+    if not find_sweeps(args.out) and not args.include:
         print(f"mass_ratio_study: error: no sweep.csv under {args.out}", file=sys.stderr)
         return 2
     settings = ", ".join(f"{k}={v}" for k, v in sets.items())
@@ -632,7 +681,11 @@ def main(argv=None) -> int:
     if args.at is not None:
         title += f"; at t = {args.at:g} h"
     name = "mass_ratio" if args.at is None else f"mass_ratio_at{args.at:g}h"
-    runs_csv, points_csv, png, rows, points = report(args.out, title, bulk, sel, args.at, name)
+    try:
+        runs_csv, points_csv, png, rows, points = report(args.out, title, bulk, sel, args.at, name, args.include)
+    except ValueError as exc:
+        print(f"mass_ratio_study: error: {exc}", file=sys.stderr)
+        return 2
     n_done = sum(r["status"] == "completed" for r in rows)
     print(f"mass-ratio study: {n_done}/{len(rows)} runs completed, {len(points)} points: {runs_csv}, {points_csv}, "
           f"{png}")
