@@ -342,15 +342,25 @@ def study_table(out, bulk_iron: float = 0.3, selection: dict | None = None, at: 
                 done = entry is not None
                 r = {**r, "status": "completed" if done else "not at t"}
             row.pop("at", None)
-            row["seed_regime"] = regime(q)
-            row["matches_seed"] = matches_seed(q, row, bulk_iron) if done else None
-            row["matches_seed_periapsis"] = matches_seed(q, row, bulk_iron, "periapsis") if done else None
+            _classify(row, done, bulk_iron)
             row["status"], row["message"] = r.get("status", ""), r.get("message", "")
             row["run"] = os.path.relpath(run, out)
             row["source"] = ""
             if _selected(row, selection):
                 rows.append(row)
-    return sorted(rows, key=lambda x: (x["series"], x["numerics"], x["mass_ratio"], x["seed"]))
+    return sorted(rows, key=_row_order)
+
+
+def _classify(row: dict, done: bool, bulk_iron: float) -> None:
+    """The seed's regime of the row's ratio and whether a completed run falls in it (both criteria)."""
+    q = row["mass_ratio"]
+    row["seed_regime"] = regime(q)
+    row["matches_seed"] = matches_seed(q, row, bulk_iron) if done else None
+    row["matches_seed_periapsis"] = matches_seed(q, row, bulk_iron, "periapsis") if done else None
+
+
+def _row_order(row: dict) -> tuple:
+    return row["series"], row["numerics"], row["mass_ratio"], row["seed"]
 
 
 def _run_key(row: dict) -> tuple:
@@ -368,9 +378,11 @@ def included_rows(path, bulk_iron: float = 0.3, selection: dict | None = None) -
             records = list(csv.DictReader(f))
     except OSError as exc:
         raise ValueError(f"--include {path}: {exc.strerror}") from None
-    missing = [c for c in ("series", "numerics", "seed", "mass_ratio", "status") if records and c not in records[0]]
-    if not records or missing:
-        raise ValueError(f"--include {path}: not a study table of this tool (no runs, or no {', '.join(missing)})")
+    if not records:
+        raise ValueError(f"--include {path}: no runs in it")
+    missing = [c for c in ("series", "numerics", "seed", "mass_ratio", "status") if c not in records[0]]
+    if missing:
+        raise ValueError(f"--include {path}: not a study table of this tool (no column {', '.join(missing)})")
     rows = []
     for r in records:
         n = _float(r.get("n_particles"))
@@ -379,10 +391,7 @@ def included_rows(path, bulk_iron: float = 0.3, selection: dict | None = None) -
                "t_end_h": _float(r.get("t_end_h")), "L_initial_LEM": _float(r.get("L_initial_LEM")),
                **{k: _float(r.get(k)) for k in METRICS}, "status": r["status"], "run": r.get("run", ""),
                "message": r.get("message", ""), "source": r.get("source") or path.name}
-        done = row["status"] == "completed"
-        row["seed_regime"] = regime(row["mass_ratio"])
-        row["matches_seed"] = matches_seed(row["mass_ratio"], row, bulk_iron) if done else None
-        row["matches_seed_periapsis"] = matches_seed(row["mass_ratio"], row, bulk_iron, "periapsis") if done else None
+        _classify(row, row["status"] == "completed", bulk_iron)
         if _selected(row, selection or {}):
             rows.append(row)
     return rows
@@ -604,7 +613,7 @@ def report(out, title: str = "", bulk_iron: float = 0.3, selection: dict | None 
         extra = [r for r in included_rows(path, bulk_iron, selection) if _run_key(r) not in have]
         have |= {_run_key(r) for r in extra}
         rows += extra
-    rows.sort(key=lambda x: (x["series"], x["numerics"], x["mass_ratio"], x["seed"]))
+    rows.sort(key=_row_order)
     points = point_table(rows, bulk_iron)
     runs_csv = write_csv(rows, out / f"{name}_study.csv", RUN_COLUMNS)
     points_csv = write_csv(points, out / f"{name}_points.csv", point_columns())
