@@ -280,8 +280,9 @@ class HashGrid:
         n_cells = ti.cast(1, ti.i64)
         for k in ti.static(range(self.dim)):
             size = self.cell_size[lev][k]
-            u[k] = ti.floor(ti.min(ti.max(xi[k] / size, -_MAX_CELL), _MAX_CELL), ti.i32)
+            u[k] = ci[k]
             if ti.static(self.periodic[k]):
+                u[k] = ti.floor(ti.min(ti.max(xi[k] / size, -_MAX_CELL), _MAX_CELL), ti.i32)
                 rings = ti.max(1, ti.ceil(reach / size, ti.i32))
                 lo[k] = -rings
                 hi[k] = rings
