@@ -147,14 +147,8 @@ class HashGrid:
 
     @ti.func
     def wrap(self, c, lev):
-        for k in ti.static(range(self.dim)):
-            if ti.static(self.periodic[k]):
-                c[k] = c[k] % self.ncell[lev][k]
-        return c
-
-    @ti.func
-    def wrap_near(self, c, lev):
-        """:meth:`wrap` for a cell less than one period outside the box (no integer division)."""
+        """Cell ``c`` on the periodic axes' cells 0 .. ncell - 1, for a cell less than one period outside
+        them (a compare, no integer division)."""
         for k in ti.static(range(self.dim)):
             if ti.static(self.periodic[k]):
                 nc = self.ncell[lev][k]
@@ -321,7 +315,7 @@ class HashGrid:
                 if gap2 < reach2:
                     c = ci + off
                     c[0] = ci[0] + lo[0]  # the row's first cell
-                    c = self.wrap_near(c, lev)
+                    c = self.wrap(c, lev)
                     first = ti.cast(self.cell_key(c, lev) & (self.table_size - 1), ti.i32)
                     contiguous = first + row_len <= self.table_size
                     if ti.static(self.periodic[0]):  # a row that wraps round the period is not one slice
@@ -341,7 +335,7 @@ class HashGrid:
                         for dx in range(row_len):
                             cc = c
                             cc[0] += dx
-                            cc = self.wrap_near(cc, lev)
+                            cc = self.wrap(cc, lev)
                             b = self.bucket_of(cc, lev)
                             for s in range(self.bucket_start[b], self.bucket_start[b + 1]):
                                 if all(self.sorted_cell[s] == cc):
