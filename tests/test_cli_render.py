@@ -8,11 +8,9 @@ import json
 
 import numpy as np
 import pytest
+import pyvista as pv
 
-from taichi_sph import cli
-
-pv = pytest.importorskip("pyvista")
-render = pytest.importorskip("taichi_sph.render")
+from taichi_sph import cli, render
 
 SIZE = ["--size", "320x240"]
 

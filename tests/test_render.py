@@ -4,13 +4,12 @@ import json
 import imageio_ffmpeg
 import numpy as np
 import pytest
+import pyvista as pv
 from matplotlib.image import imread
 
+from taichi_sph import render
 from taichi_sph.io import list_snapshots, snapshot_path, write_snapshot
 from taichi_sph.units import PLANETARY
-
-pv = pytest.importorskip("pyvista")
-render = pytest.importorskip("taichi_sph.render")
 
 N_BODY = 2000
 TIMES = (0.0, 0.5, 1.0)  # hours

@@ -122,7 +122,8 @@ def test_cluster_doc_mentions_slurm_and_manual_cluster():
 
 # ------------------------------------------------------------- real sweeps
 def test_sod_sweep_on_a_local_dask_cluster(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     t0 = time.perf_counter()
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   silence_logs=40) as cluster:
@@ -235,7 +236,6 @@ def test_killed_sweep_resumes_without_redoing_finished_points(tmp_path):
 
 def test_gpu_layout_gives_each_worker_its_own_device():
     """One worker per GPU, each seeing only its own CUDA_VISIBLE_DEVICES (checked without GPUs)."""
-    pytest.importorskip("distributed")
     from distributed import Client
 
     cluster = sweep.start_local_cluster({"gpus": ["0", "1"], "n_workers": 2})

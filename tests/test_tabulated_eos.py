@@ -65,7 +65,7 @@ def test_off_grid_values_agree_with_woma_where_the_table_is_smooth(name):
     """WoMa's T(rho, u) and P(rho, T) (Ruiz-Bonilla et al. 2021) as the independent reference.  (WoMa's
     own P(rho, u), ``P_u_rho``, is not used: in WoMa 1.5 it reads the density row below the one it
     interpolates in, so even at the nodes it misses the table's P, e.g. 3.80e9 for 4.55e9 Pa.)"""
-    woma = pytest.importorskip("woma")
+    import woma
     import woma.eos.sesame as ws
     from woma.misc import glob_vars as gv
 

@@ -302,6 +302,25 @@ def _largest_clumps(pos, vel, mass, candidates, link, G, min_particles, check_bo
 
 
 # ----------------------------------------------------------------------------- public API
+def _iterate_planet(pos, vel, mass, members, G, max_iter, rules):
+    """Classify against the planet of ``members``, make the particles labelled planet the new members,
+    and repeat until the membership stops changing (at most ``max_iter`` passes; ``rules`` are
+    :func:`_orbits`' planet_density, radius_mass_fraction, criterion, density). Returns the last
+    members, the last :func:`_orbits` result (computed with those members, unless the loop ended on
+    ``max_iter`` or the planet vanished), the passes and whether it converged."""
+    n_iter = 0
+    while n_iter < max_iter:
+        n_iter += 1
+        orbits = _orbits(pos, vel, mass, members, G, *rules)
+        new = orbits[0] == PLANET
+        if np.array_equal(new, members):
+            return members, orbits, n_iter, True
+        if not mass[new].sum() > 0.0:  # the planet vanished: keep the last classification
+            break
+        members = new
+    return members, orbits, n_iter, False
+
+
 def classify(
     pos,
     vel,
@@ -402,24 +421,9 @@ def classify(
     members = _initial_planet(pos, mass, G, potential)
     if not mass[members].sum() > 0.0:
         members = mass > 0.0
-    converged = False
-    n_iter = 0
-    labels = M = R = xp = vp = None
-    while n_iter < max_iter:
-        n_iter += 1
-        labels, M, R, xp, vp = _orbits(
-            pos, vel, mass, members, G, planet_density, radius_mass_fraction, criterion, rho
-        )
-        new = labels == PLANET
-        if np.array_equal(new, members):
-            converged = True
-            break
-        if not mass[new].sum() > 0.0:  # the planet vanished: keep the last classification
-            break
-        members = new
+    members, (labels, M, R, xp, vp), n_iter, converged = _iterate_planet(
+        pos, vel, mass, members, G, max_iter, (planet_density, radius_mass_fraction, criterion, rho))
 
-    # Properties of the final planet (those the final labels were computed with, unless
-    # the loop ended on max_iter, in which case they belong to the previous membership).
     disk = labels == DISK
     esc = labels == ESCAPING
     bound = ~esc

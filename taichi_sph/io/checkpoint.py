@@ -23,6 +23,9 @@ that does not open, lacks ``complete`` or fails its checksum is invalid;
 :func:`latest_checkpoint` skips it in favour of the next older one. After a new
 checkpoint is in place, all but the newest ``keep`` (2) are deleted.
 
+:func:`check_resumable` and :func:`restore_particles` check that a checkpoint belongs to the run
+that loads it and put its particle fields back (:class:`ResumeError` otherwise).
+
 The run directory's other bookkeeping (the lock, stale temporaries) is here too.
 """
 from __future__ import annotations
@@ -38,11 +41,14 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .atomic import atomic_path, fsync_dir
+from .atomic import atomic_path, fsync_dir, normalise
 
 __all__ = [
     "Checkpoint",
     "CheckpointError",
+    "ResumeError",
+    "check_resumable",
+    "restore_particles",
     "RunDirLocked",
     "checkpoint_dir",
     "checkpoint_path",
@@ -64,6 +70,11 @@ _NAME_RE = re.compile(r"^checkpoint_(\d{6,})\.h5$")
 
 class CheckpointError(ValueError):
     """A checkpoint file is missing, truncated, corrupt or not a checkpoint."""
+
+
+class ResumeError(ValueError):
+    """A checkpoint does not belong to this run (scene, parameters, precision, particle layout),
+    or a resume found checkpoints but none of them valid."""
 
 
 class RunDirLocked(RuntimeError):
@@ -337,3 +348,45 @@ def finite_or_str(obj):
     if isinstance(obj, float) and not math.isfinite(obj):
         return "nan" if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
     return obj
+
+
+def check_resumable(ckpt: Checkpoint, scene: str, parameters: dict, expected: dict) -> None:
+    """Raise :class:`ResumeError` unless ``ckpt`` was written by a run of ``scene`` with these
+    ``parameters`` (JSON-normalised) and the ``expected`` meta values (precision, dim, ...)."""
+    meta = ckpt.meta
+    where = f"checkpoint {ckpt.path}"
+    if meta.get("scene") != scene:
+        raise ResumeError(f"{where} is of scene {meta.get('scene')!r}, not {scene!r}")
+    mine, theirs = normalise(parameters), meta.get("parameters", {})
+    if mine != theirs:
+        diff = [f"{k}={mine.get(k)!r} here, {theirs.get(k)!r} there"
+                for k in sorted(set(mine) | set(theirs)) if mine.get(k) != theirs.get(k)]
+        raise ResumeError(f"{where} was written with other parameters: {'; '.join(diff)}")
+    for key, value in expected.items():
+        if meta.get(key) != value:
+            raise ResumeError(f"{where}: {key} is {meta.get(key)!r} there, {value!r} here")
+
+
+def restore_particles(store, ckpt: Checkpoint) -> None:
+    """Overwrite every field of the particle store with the checkpoint's arrays (allocating the fields
+    the earlier session had allocated later); every field is checked (same dtype and shape, none
+    missing) before anything changes, else :class:`ResumeError`."""
+    from ..particles import FIELD_SPECS
+
+    where = f"checkpoint {ckpt.path}"
+    missing = set(store.fields) - set(ckpt.particles)
+    if missing:
+        raise ResumeError(f"{where} lacks the particle fields {', '.join(sorted(missing))}")
+    for name, values in ckpt.particles.items():
+        if name not in store.fields:  # allocated later in the earlier session (e.g. T, a_scratch)
+            if name in FIELD_SPECS:
+                store.require(name)
+            else:
+                like = "x" if values.ndim == 2 else ("id" if values.dtype.kind in "iu" else "m")
+                store.require(name, like=like)
+        shape, dtype = store.layout(name)
+        if shape != values.shape or dtype != values.dtype:
+            raise ResumeError(f"{where}: field {name!r} is {values.dtype}{values.shape} there, "
+                              f"{dtype}{shape} here")
+    store.write(ckpt.particles, store.capacity)
+    store.n = int(ckpt.meta["n"])

@@ -39,3 +39,22 @@ def refuse_earlier_run(out: Path, resume: bool, overwrite: bool) -> None:
             raise RunDirError(f"--out {out}: holds an earlier run ({', '.join(earlier[:4])}"
                               f"{', ...' if len(earlier) > 4 else ''}); continue it with --resume, "
                               "replace it with --overwrite, or choose another folder")
+
+
+def clear_earlier_run(out: Path, n_snapshots: int) -> list[str]:
+    """Before a fresh start in ``out`` (its policy already checked): remove an earlier run's
+    checkpoints and its snapshots beyond this run's ``n_snapshots`` (the others are overwritten as
+    this run writes them). Returns what was done, for the log."""
+    from ..io.checkpoint import list_checkpoints
+    from ..io.snapshot import list_snapshots
+
+    done = []
+    old = list_checkpoints(out)
+    for path in old:
+        path.unlink(missing_ok=True)
+    if old:
+        done.append(f"removed {len(old)} checkpoint(s) of an earlier run")
+    for path in list_snapshots(out):
+        if int(path.stem.split("_")[1]) > n_snapshots:
+            path.unlink(missing_ok=True)
+    return done

@@ -1,9 +1,14 @@
-"""Where a run came from: code version, git revision, package versions, the machine (for run.json)."""
+"""Where a run came from: code version, git revision, package versions, the machine; run.json."""
 import functools
+import json
 import os
 import platform
 import subprocess
+import sys
 from pathlib import Path
+
+from ..io.atomic import write_json_atomic
+from .log import now_iso
 
 __version__ = "0.1.0"
 
@@ -48,3 +53,28 @@ def device_info(arch: str) -> dict:
         except (OSError, subprocess.SubprocessError):
             info["gpu"] = None
     return info
+
+
+def session_record(command, arch: str, resumed_from, step: int, t: float) -> dict:
+    """One entry of run.json's ``sessions``: a start or a resume of the run."""
+    return {"start_time": now_iso(), "command": command if command is not None else list(sys.argv),
+            "pid": os.getpid(), "arch": arch, "hostname": platform.node(),
+            "resumed_from": resumed_from, "step": step, "t": t}
+
+
+def write_run_json(path: Path, session: dict, run: dict, resumed: bool) -> None:
+    """Add ``session`` to run.json at ``path``: to the record there when the run is resumed (and it
+    reads), else to a new record made of ``run`` (scene, parameters, schedule, ...) and where the
+    run came from (command, folder, device, versions, git revision). Written atomically."""
+    data = None
+    if resumed and path.is_file():
+        try:
+            data = json.loads(path.read_text())
+        except ValueError:
+            data = None
+    if data is None:
+        data = {**run, "command": session["command"], "cwd": os.getcwd(), "start_time": session["start_time"],
+                "device": device_info(run["arch"]), "versions": versions(), "git_revision": git_revision(),
+                "sessions": []}
+    data.setdefault("sessions", []).append(session)
+    write_json_atomic(path, data)

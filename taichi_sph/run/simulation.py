@@ -38,14 +38,8 @@ SIGINT (Ctrl-C) and SIGTERM stop the run at the next step boundary after
 writing a checkpoint (:class:`RunInterrupted`); a second signal aborts at once.
 """
 import copy
-import json
 import math
-import os
-import platform
-import re
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -53,60 +47,35 @@ import numpy as np
 
 from .. import backend
 from ..integrators import make_integrator
-from ..io.atomic import normalise, write_json_atomic
+from ..io.atomic import write_json_atomic
 from ..io.checkpoint import (
+    ResumeError,
     RunDirLocked,
+    check_resumable,
     checkpoint_path,
     finite_or_str,
     latest_checkpoint,
-    list_checkpoints,
     lock_run_dir,
     remove_temporaries,
+    restore_particles,
     write_checkpoint,
 )
 from ..particles import check_particles
 from ..scene import Setup, load_scene
 from ..system import RunFailure, System
 from ..units import DIMENSIONLESS
-from .folder import RunDirError, check_out_folder
+from .failure import failure_record
+from .folder import RunDirError, check_out_folder, clear_earlier_run
 from .log import RunLog, fmt_duration, now_iso
-from .provenance import __version__, device_info, git_revision, versions
-from .summary import relative_change
+from .provenance import __version__, git_revision, session_record, write_run_json
+from .signals import RunInterrupted, StopSignals
+from .summary import run_summary
 
 __all__ = ["Simulation", "RunFailure", "RunInterrupted", "ResumeError", "RunDirError", "RunDirLocked"]
 
 
-
-
-class RunInterrupted(KeyboardInterrupt):
-    """The run stopped at a step boundary on SIGINT/SIGTERM (or :meth:`Simulation.request_stop`).
-
-    ``checkpoint``: the checkpoint written at that boundary (None without an output folder);
-    ``signum``: the signal; ``step``, ``t``: where the run stopped.
-    """
-
-    def __init__(self, signum, checkpoint, step, t):
-        self.signum = signum
-        self.checkpoint = checkpoint
-        self.step = step
-        self.t = t
-        name = signal.Signals(signum).name if signum else "request"
-        where = f"checkpoint {checkpoint}" if checkpoint else "no checkpoint (no output folder)"
-        super().__init__(f"interrupted by {name} at step {step}, t={t:.6g}; {where}")
-
-
 #: Default time-step floor, as a fraction of the run's first step (see :meth:`Simulation.run`).
 DT_FLOOR = 1e-4
-
-
-class ResumeError(ValueError):
-    """A checkpoint does not belong to this run (scene, parameters, precision, particle layout),
-    or a resume found checkpoints but none of them valid."""
-
-
-def _particle_from_message(message: str):
-    m = re.search(r"particle (\d+)", message)
-    return int(m.group(1)) if m else None
 
 
 class Simulation:
@@ -131,7 +100,7 @@ class Simulation:
         self.reset(arrays)
         self.last_checkpoint: Path | None = None
         self._last_ckpt_step = -1
-        self._stop_signal = None
+        self._stop = StopSignals()
         self._log: RunLog | None = None
         self._pending: list[str] = []
 
@@ -190,7 +159,7 @@ class Simulation:
 
     def request_stop(self) -> None:
         """Stop at the next step boundary (after a checkpoint when there is an output folder): what SIGINT does."""
-        self._stop_signal = signal.SIGINT
+        self._stop.request()
 
     # ---------------------------------------------------------------- output
     def write_snapshot(self, index: int) -> Path:
@@ -273,43 +242,15 @@ class Simulation:
         shape, else :class:`ResumeError`), then ``integrator.restore(state)``; the
         integrator's ``start()`` is not called again.
         """
-        from ..particles import FIELD_SPECS
-
         meta = ckpt.meta
-        where = f"checkpoint {ckpt.path}"
-        if meta.get("scene") != self.name:
-            raise ResumeError(f"{where} is of scene {meta.get('scene')!r}, not {self.name!r}")
-        mine, theirs = normalise(self.parameters), meta.get("parameters", {})
-        if mine != theirs:
-            diff = [f"{k}={mine.get(k)!r} here, {theirs.get(k)!r} there"
-                    for k in sorted(set(mine) | set(theirs)) if mine.get(k) != theirs.get(k)]
-            raise ResumeError(f"{where} was written with other parameters: {'; '.join(diff)}")
-        checks = {"precision": self.backend.precision, "dim": self.system.dim, "capacity": self.system.p.capacity,
-                  "integrator": self.integrator.name}
+        expected = {"precision": self.backend.precision, "dim": self.system.dim, "capacity": self.system.p.capacity,
+                    "integrator": self.integrator.name}
         if t_end is not None:
-            checks["t_end"] = t_end
+            expected["t_end"] = t_end
         if n_out is not None:
-            checks["n_snapshots"] = n_out
-        for key, value in checks.items():
-            if meta.get(key) != value:
-                raise ResumeError(f"{where}: {key} is {meta.get(key)!r} there, {value!r} here")
-        p = self.system.p
-        missing = set(p.fields) - set(ckpt.particles)
-        if missing:
-            raise ResumeError(f"{where} lacks the particle fields {', '.join(sorted(missing))}")
-        for name, values in ckpt.particles.items():  # check everything before changing anything
-            if name not in p.fields:  # allocated later in the earlier session (e.g. T, a_scratch)
-                if name in FIELD_SPECS:
-                    p.require(name)
-                else:
-                    like = "x" if values.ndim == 2 else ("id" if values.dtype.kind in "iu" else "m")
-                    p.require(name, like=like)
-            shape, dtype = p.layout(name)
-            if shape != values.shape or dtype != values.dtype:
-                raise ResumeError(f"{where}: field {name!r} is {values.dtype}{values.shape} there, "
-                                  f"{dtype}{shape} here")
-        p.write(ckpt.particles, p.capacity)
-        p.n = int(meta["n"])
+            expected["n_snapshots"] = n_out
+        check_resumable(ckpt, self.name, self.parameters, expected)
+        restore_particles(self.system.p, ckpt)
         self.integrator.restore(meta["integrator_state"])
         self._resume_integrator()
         self.system.rate_evaluations = int(meta["rate_evaluations"])
@@ -352,8 +293,6 @@ class Simulation:
 
     def _prepare_out(self, resume, overwrite, t_end, n_out, command, checkpoint_every, checkpoint_wall):
         """Lock the folder, clean temporaries, restore a checkpoint (resume), write run.json, open log.txt."""
-        from ..io.snapshot import list_snapshots
-
         out = self.out
         check_out_folder(out, resume, overwrite)
         self._lock = lock_run_dir(out)
@@ -377,17 +316,15 @@ class Simulation:
                     self.load_checkpoint(ckpt, t_end, n_out)
                     for path, _ in skipped:  # invalid files of later steps: not to be chosen again
                         path.unlink(missing_ok=True)
-            if ckpt is None:  # a fresh start: no checkpoint, snapshot or failure of an earlier run may stay
-                old = list_checkpoints(out)
-                for path in old:
-                    path.unlink(missing_ok=True)
-                if old:
-                    self._pending.append(f"removed {len(old)} checkpoint(s) of an earlier run")
-                for path in list_snapshots(out):
-                    if int(path.stem.split("_")[1]) > n_out:
-                        path.unlink(missing_ok=True)
-            (out / "failure.json").unlink(missing_ok=True)
-            self._write_run_json(ckpt, command, t_end, n_out, checkpoint_every, checkpoint_wall)
+            if ckpt is None:  # a fresh start: no checkpoint or snapshot of an earlier run may stay
+                self._pending.extend(clear_earlier_run(out, n_out))
+            (out / "failure.json").unlink(missing_ok=True)  # this session has not failed (yet)
+            session = session_record(command, self.backend.arch, ckpt.path.name if ckpt else None, self.steps, self.t)
+            write_run_json(out / "run.json", session, {
+                "scene": self.name, "parameters": self.parameters, "t_end": t_end, "n_snapshots": n_out,
+                "n_particles": self.system.n, "arch": self.backend.arch, "precision": self.backend.precision,
+                "integrator": self.integrator.name, "checkpoint_every": checkpoint_every,
+                "checkpoint_wall_s": checkpoint_wall}, resumed=ckpt is not None)
             self._log = RunLog(out / "log.txt", fresh=ckpt is None)
         except BaseException:
             self._lock.release()
@@ -404,94 +341,20 @@ class Simulation:
         self._pending = []
         return ckpt
 
-    def _write_run_json(self, ckpt, command, t_end, n_out, checkpoint_every, checkpoint_wall):
-        path = self.out / "run.json"
-        session = {"start_time": now_iso(), "command": command if command is not None else list(sys.argv),
-                   "pid": os.getpid(), "arch": self.backend.arch, "hostname": platform.node(),
-                   "resumed_from": ckpt.path.name if ckpt else None, "step": self.steps, "t": self.t}
-        data = None
-        if ckpt is not None and path.is_file():
-            try:
-                data = json.loads(path.read_text())
-            except ValueError:
-                data = None
-        if data is None:
-            data = {
-                "scene": self.name,
-                "parameters": self.parameters,
-                "t_end": t_end,
-                "n_snapshots": n_out,
-                "n_particles": self.system.n,
-                "arch": self.backend.arch,
-                "precision": self.backend.precision,
-                "integrator": self.integrator.name,
-                "command": session["command"],
-                "cwd": os.getcwd(),
-                "start_time": session["start_time"],
-                "device": device_info(self.backend.arch),
-                "versions": versions(),
-                "git_revision": git_revision(),
-                "checkpoint_every": checkpoint_every,
-                "checkpoint_wall_s": checkpoint_wall,
-                "sessions": [],
-            }
-        data.setdefault("sessions", []).append(session)
-        write_json_atomic(path, data)
-
     def _write_failure(self, exc) -> None:
         """``failure.json``: the message, where it happened, the particle and its whole state."""
         if self.out is None:
             return
-        import traceback
-
-        data = {"status": "failed", "error": type(exc).__name__, "message": str(exc), "scene": self.name,
-                "traceback": traceback.format_exception(exc)[-6:],
-                "step": self.steps, "time": self.t, "dt_next": getattr(self.integrator, "dt_next", None),
-                "last_snapshot": self.snapshots[-1] if self.snapshots else None,
-                "last_checkpoint": self.last_checkpoint.name if self.last_checkpoint else None,
-                "wall_time_s": self._wall_now(), "failed_at": now_iso()}
-        try:
-            arrays = self.system.p.export()  # the store's order: failures name store indices
-            i = getattr(exc, "particle", None)
-            if i is None:
-                i = _particle_from_message(str(exc))
-            if i is None:  # the first particle with a non-finite value in any field
-                bad = np.zeros(self.system.n, dtype=bool)
-                for a in arrays.values():
-                    if a.dtype.kind == "f":
-                        bad |= ~np.isfinite(a.reshape(len(a), -1)).all(axis=1)
-                i = int(np.argmax(bad)) if bad.any() else None
-            data["particle"] = i
-            if i is not None and 0 <= i < self.system.n:
-                data["state"] = {k: v[i].tolist() for k, v in arrays.items()}
-        except Exception as read_exc:  # the device may be unusable after the failure
-            data["state_error"] = f"{type(read_exc).__name__}: {read_exc}"
-        if getattr(exc, "info", None):
-            data["info"] = exc.info
+        data = failure_record(
+            exc, self.system.p.export, self.system.n, scene=self.name, step=self.steps, time=self.t,
+            dt_next=getattr(self.integrator, "dt_next", None),
+            last_snapshot=self.snapshots[-1] if self.snapshots else None,
+            last_checkpoint=self.last_checkpoint.name if self.last_checkpoint else None,
+            wall_time_s=self._wall_now(), failed_at=now_iso())
         write_json_atomic(self.out / "failure.json", finite_or_str(data))
         self._event(f"FAILED at step {self.steps}, t={self.t:.6g}: {exc}")
         if self.snapshots:
             self._event(f"last good snapshot kept: {self.snapshots[-1]}")
-
-    # ---------------------------------------------------------------- signals
-    def _on_signal(self, signum, frame):
-        if self._stop_signal is not None:
-            raise KeyboardInterrupt  # a second signal: stop now
-        self._stop_signal = signum
-        what = " after writing a checkpoint" if self.out else ""
-        print(f"\ntaichi-sph: {signal.Signals(signum).name}: stopping at the next step boundary{what} "
-              "(send it again to abort at once)", file=sys.stderr, flush=True)
-
-    def _install_handlers(self) -> dict:
-        if threading.current_thread() is not threading.main_thread():
-            return {}
-        old = {}
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                old[sig] = signal.signal(sig, self._on_signal)
-            except (ValueError, OSError):
-                pass
-        return old
 
     # ------------------------------------------------------------------- run
     def run(self, out=None, t_end=None, *, checkpoint_every=None, checkpoint_wall=None, resume=False,
@@ -528,7 +391,7 @@ class Simulation:
         if not 0 <= dt_floor < 1:
             raise ValueError(f"dt_floor={dt_floor}: allowed range is [0, 1)")
         self._dt_floor = float(dt_floor)
-        self._stop_signal = None
+        self._stop = StopSignals(checkpointing=self.out is not None)
         self._last_ckpt_step, self.last_checkpoint = -1, None  # load_checkpoint() sets them on a resume
         resumed = None
         if self.out:
@@ -538,7 +401,7 @@ class Simulation:
         self._log_step, self._log_wall = self.steps, self._session_wall0
         self._t_session0 = self.t
         status, failure = "completed", None
-        old_handlers = self._install_handlers()
+        self._stop.install()
         bar = None
         try:
             if resumed is None:
@@ -555,15 +418,7 @@ class Simulation:
             while self.next_output <= n_out:
                 t_out = t_end * self.next_output / n_out
                 if self.t < t_out * (1 - 1e-12):
-                    reorder = self.system.physics.reorder_every
-                    if reorder and self.steps % reorder == 0:
-                        self.system.reorder()
-                    dt = self.integrator.step(t_out - self.t)
-                    self.t = t_out if dt >= t_out - self.t else self.t + dt
-                    self.steps += 1
-                    self.dt_min_seen = min(self.dt_min_seen, dt)
-                    self.system.check_finite()
-                    self._check_timestep()
+                    dt = self._step(t_out)
                     if bar:
                         bar.update(dt)
                         if self.steps % 20 == 0:
@@ -571,21 +426,9 @@ class Simulation:
                     if self._log is not None:
                         self._log_progress(dt, t_end, log_every, log_wall)
                 if self.t >= t_out * (1 - 1e-12):
-                    self._record()
-                    if self.out:
-                        path = self.write_snapshot(self.next_output)
-                        self._event(f"snapshot {path.name} at t={self.t:.6g} (step {self.steps})")
-                    self.next_output += 1
-                # ---- step boundary: the only place a checkpoint is taken or the run stops
-                if self._stop_signal is not None and self.next_output <= n_out:
-                    ckpt = None
-                    if self.out:
-                        ckpt = self.last_checkpoint if self._last_ckpt_step == self.steps else self.save_checkpoint()
-                    raise RunInterrupted(self._stop_signal, ckpt, self.steps, self.t)
-                if self.out and self.steps != self._last_ckpt_step and self.next_output <= n_out and (
-                        (every and self.steps % every == 0)
-                        or (checkpoint_wall and time.perf_counter() - self._last_ckpt_wall >= checkpoint_wall)):
-                    self.save_checkpoint()
+                    self._output()
+                if self.next_output <= n_out:
+                    self._at_step_boundary(every, checkpoint_wall)
         except KeyboardInterrupt as exc:
             status, failure = "interrupted", str(exc) or "KeyboardInterrupt"
             if self.out:
@@ -600,12 +443,11 @@ class Simulation:
             self._write_failure(exc)
             raise
         finally:
-            for sig, handler in old_handlers.items():
-                signal.signal(sig, handler)
+            self._stop.restore()
             if bar:
                 bar.close()
             wall = self._wall_now()
-            self.summary = self._summary(t_end, wall, status, failure, self.dt_min_seen)
+            self.summary = run_summary(self, t_end, wall, status, failure)
             if self.out:
                 write_json_atomic(self.out / "summary.json", self.summary)
                 if status == "completed":
@@ -617,6 +459,41 @@ class Simulation:
             self._session_wall0 = None
             self.wall_used = wall
         return self.summary
+
+    def _step(self, t_out: float) -> float:
+        """One step of the integrator, at most to the output time ``t_out``, checked (finite, time step above
+        the floor); returns its length."""
+        reorder = self.system.physics.reorder_every
+        if reorder and self.steps % reorder == 0:
+            self.system.reorder()
+        dt = self.integrator.step(t_out - self.t)
+        self.t = t_out if dt >= t_out - self.t else self.t + dt
+        self.steps += 1
+        self.dt_min_seen = min(self.dt_min_seen, dt)
+        self.system.check_finite()
+        self._check_timestep()
+        return dt
+
+    def _output(self) -> None:
+        """At an output time: diagnostics and monitors recorded, the snapshot written."""
+        self._record()
+        if self.out:
+            path = self.write_snapshot(self.next_output)
+            self._event(f"snapshot {path.name} at t={self.t:.6g} (step {self.steps})")
+        self.next_output += 1
+
+    def _at_step_boundary(self, every, checkpoint_wall) -> None:
+        """The only place a checkpoint is taken or the run stops: on a stop request (after a checkpoint,
+        :class:`RunInterrupted`), or every ``every`` steps / ``checkpoint_wall`` seconds."""
+        if self._stop.received is not None:
+            ckpt = None
+            if self.out:
+                ckpt = self.last_checkpoint if self._last_ckpt_step == self.steps else self.save_checkpoint()
+            raise RunInterrupted(self._stop.received, ckpt, self.steps, self.t)
+        if self.out and self.steps != self._last_ckpt_step and (
+                (every and self.steps % every == 0)
+                or (checkpoint_wall and time.perf_counter() - self._last_ckpt_wall >= checkpoint_wall)):
+            self.save_checkpoint()
 
     def _log_progress(self, dt, t_end, log_every, log_wall):
         now = time.perf_counter()
@@ -659,49 +536,3 @@ class Simulation:
 
         return tqdm(total=t_end, initial=self.t, unit="t", desc=self.name, unit_scale=False, dynamic_ncols=True,
                     bar_format="{desc}: {percentage:3.0f}%|{bar}| t={n:.4g}/{total:.4g} [{elapsed}<{remaining}]{postfix}")
-
-    def _summary(self, t_end, wall, status, failure, dt_min_seen) -> dict:
-        physics = self.system.physics
-        peaks = ({k: max(h[k] for h in self.history) for k in ("momentum_scale", "angular_momentum_scale")}
-                 if self.history else {})
-        summary = {
-            "scene": self.name,
-            "status": status,
-            "parameters": self.parameters,
-            "n_particles": self.system.n,
-            "dim": physics.dim,
-            "steps": self.steps,
-            "t": self.t,
-            "t_end": t_end,
-            "wall_time_s": wall,
-            "steps_per_s": self.steps / wall if wall > 0 else None,
-            "arch": self.backend.arch,
-            "precision": self.backend.precision,
-            "units": self.setup.units.name,
-            "modules": physics.modules(),
-            "time_step": physics.time_step_settings(),
-            "gravity_precision": physics.gravity_precision if physics.gravity_softening else None,
-            "counters": self.integrator.counters(),
-            "dt_min": dt_min_seen if math.isfinite(dt_min_seen) else None,
-            "conservation": relative_change(self.history[0], self.history[-1], peaks, periodic=any(physics.box))
-            if len(self.history) > 1 else None,
-            "diagnostics": self.history,
-            "snapshots": self.snapshots,
-            "restarts": self.restarts,
-            "version": __version__,
-        }
-        if self.system.hydro is not None:
-            summary["eos"] = physics.eos.describe()
-            hyd = self.system.hydro
-            summary["smoothing"] = {"eta": hyd.eta, "kernel_support_h": hyd.support,
-                                    "mean_neighbours": float(np.mean(self.system.p.get("n_ngb"))),
-                                    "h_max": physics.h_max if math.isfinite(physics.h_max) else None,
-                                    "n_at_h_max": hyd.n_capped}
-        if self.setup.notes:
-            summary["setup"] = self.setup.notes
-        if failure:
-            summary["failure"] = failure
-        for name, series in self.monitor_history.items():
-            summary[name] = {k: v for k, v in series[-1].items() if k != "time"}
-            summary[name + "_history"] = series
-        return summary
