@@ -12,10 +12,11 @@ import taichi_sph as ts
 def test_sedov_default_resolution_meets_the_sedov_taylor_solution():
     summary = ts.Simulation.from_scene("sedov", progress=False).run()
     err = summary["error"]
+    # measured 2026-12-20: shock radius 2.7% off, peak 2.63, energy 6.0e-4, momentum 4e-15
     assert err["shock_radius_rel_error"] < 0.03, err
     assert err["peak_density_ratio"] >= 2.5, err
-    assert summary["conservation"]["energy"] < 0.005
-    assert summary["conservation"]["momentum"] < 1e-12
+    assert summary["conservation"]["energy"] < 2e-3
+    assert summary["conservation"]["momentum"] < 1e-13
 
 
 def _run_f32(scene, tmp_path, *sets):
@@ -33,15 +34,18 @@ def test_f32_sod_matches_f64(tmp_path):
     s32 = _run_f32("sod", tmp_path, "n=200")
     assert s32["precision"] == "f32"
     s64 = ts.Simulation.from_scene("sod", n=200, progress=False).run()
-    assert abs(s32["error"]["L1_density"] - s64["error"]["L1_density"]) < 1e-3
-    assert s32["conservation"]["energy"] < 1e-3
+    # measured 2026-12-20: L1 differs by 9e-8 (f32 round-off), f32 energy 8.3e-6 (f64: 8.2e-6); bounds
+    # ~10x and ~4x, for another CPU's rounding
+    assert abs(s32["error"]["L1_density"] - s64["error"]["L1_density"]) < 1e-6
+    assert s32["conservation"]["energy"] < 3e-5
 
 
 def test_f32_planetary_units_stay_finite(tmp_path):
     summary = _run_f32("benz1986", tmp_path, "n=400", "t_end=1.5h", "n_snapshots=1")
     assert summary["status"] == "completed"
-    assert summary["conservation"]["energy"] < 0.02
-    assert summary["impact"]["planet_mass_earth"] > 0.5
+    # measured 2026-12-20: energy 2.4e-3 (f64 runs of this impact: 2.2e-3); planet 1.097 of 1.14 M_E
+    assert summary["conservation"]["energy"] < 5e-3
+    assert 1.05 < summary["impact"]["planet_mass_earth"] < 1.14
 
 
 def test_canonical_scene_sets_up_the_canup_impact():
@@ -60,4 +64,4 @@ def test_f32_individual_time_steps(tmp_path):
     counters = summary["counters"]
     assert len(counters["updates_per_bin"]) >= 3
     assert counters["particle_updates"] < counters["all_active_updates"]
-    assert summary["conservation"]["energy"] < 5e-3
+    assert summary["conservation"]["energy"] < 1.5e-3  # measured 3.7e-4 (2026-12-20)

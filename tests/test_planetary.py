@@ -34,8 +34,8 @@ def test_settled_planet_stays_in_equilibrium(tmp_path):
     with h5py.File(tmp_path / "snapshot_0000.hdf5") as f:
         T = f["PartType0/Temperatures"][:]
     assert np.median(T) == pytest.approx(2000.0, rel=1e-3) and T.max() < 2100.0, (np.median(T), T.max())
-    cons = summary["conservation"]
-    assert cons["mass"] == 0.0 and cons["energy"] < 0.01 and cons["momentum"] < 1e-10
+    cons = summary["conservation"]  # measured 2026-12-20: energy 4.2e-6, momentum 3e-13
+    assert cons["mass"] == 0.0 and cons["energy"] < 2e-5 and cons["momentum"] < 2e-12
     assert "gravity" in summary["modules"] and "tillotson" in summary["modules"]
 
 
@@ -43,11 +43,11 @@ def test_small_impact_conserves_and_reports(tmp_path):
     sim = ts.Simulation.from_scene("benz1986", n=600, t_end=3.0, n_snapshots=3, progress=False)
     summary = sim.run(out=tmp_path)
     assert summary["status"] == "completed"
-    cons = summary["conservation"]
+    cons = summary["conservation"]  # measured 2026-12-20: energy 2.2e-3, angular momentum 2.6e-8, momentum 1.8e-13
     assert cons["mass"] == 0.0
-    assert cons["energy"] < 0.01
-    assert cons["angular_momentum"] < 1e-3
-    assert cons["momentum"] < 1e-10
+    assert cons["energy"] < 5e-3
+    assert cons["angular_momentum"] < 2e-7
+    assert cons["momentum"] < 2e-12
     for key in IMPACT_KEYS:
         assert key in summary["impact"]
     assert len(summary["impact_history"]) == 4
