@@ -107,10 +107,11 @@ def test_sod_3d_runs():
 ETA = 1.2
 
 
-def make_cloud(newton_iterations=None, courant_form="monaghan", courant=0.3):
+def make_cloud(newton_iterations=None, courant_form="monaghan", courant=0.3, neighbour_list=True):
     """1000 particles at random positions in a periodic unit box, random masses, velocities, energies;
     the rates evaluated once (``newton_iterations``: the h solve's Newton steps before bisection;
-    ``courant_form``, ``courant``: the hydro time-step limit)."""
+    ``courant_form``, ``courant``: the hydro time-step limit; ``neighbour_list=False``: every gather
+    from the grid)."""
     rng = np.random.default_rng(2024)
     n = 1000
     m = rng.uniform(0.5, 1.5, n) / n
@@ -126,8 +127,11 @@ def make_cloud(newton_iterations=None, courant_form="monaghan", courant=0.3):
                          courant_form=courant_form, courant=courant)
     assert not physics.gravity_softening
     sim = ts.Simulation(ts.Setup(physics=physics, particles=particles, t_end=0.1), progress=False)
+    hyd = sim.system.hydro
     if newton_iterations is not None:
-        sim.system.hydro.newton_iterations = newton_iterations
+        hyd.newton_iterations = newton_iterations
+    if not neighbour_list:
+        hyd.list_neighbours = hyd.pairs.clear
     sim.system.rates()
     return sim, sim.particles()
 
@@ -178,6 +182,46 @@ def test_cloud_density_matches_brute_force(cloud):
     f = np.where(q < 1, 1 - 1.5 * q**2 + 0.75 * q**3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0))
     rho = np.sum(m[None, :] * f, axis=1) / (np.pi * h**3)
     np.testing.assert_allclose(p["rho"], rho, rtol=1e-12)
+
+
+def test_neighbour_list_gives_the_grid_gathers_rates(cloud):
+    """The rates from the neighbour list equal those gathered from the grid (the same pairs, summed
+    in the same order but where a row's cells differ): a poor first guess of h moves many h beyond
+    the list's skin during the solve, so both the list and its fallback to the grid are used."""
+    _, p = cloud
+    _, q = make_cloud(neighbour_list=False)
+    for name in ("h", "rho", "omega", "divv", "curlv", "a", "dudt", "vsig"):
+        np.testing.assert_allclose(p[name], q[name], rtol=1e-12, atol=1e-12 * np.abs(q[name]).max(), err_msg=name)
+    np.testing.assert_array_equal(p["n_ngb"], q["n_ngb"])
+
+
+def test_neighbour_list_holds_every_pair_in_support(cloud):
+    """Each particle's list (where it fitted) has every j within max(H_i, H_j) at the final h, and
+    nothing twice."""
+    sim, p = cloud
+    pairs = sim.system.hydro.pairs
+    count = pairs.count.to_numpy()[:len(p["h"])]
+    entries = pairs.entries.to_numpy().reshape(-1, pairs.slots + 1)
+    _, near, _ = _pair_table(p)
+    listed = 0
+    for i in np.flatnonzero(count <= pairs.slots):
+        mine = entries[i, :count[i]]
+        assert len(set(mine)) == len(mine)
+        assert set(np.flatnonzero(near[i])) <= set(mine), i
+        listed += 1
+    assert listed > 0.9 * len(count)
+
+
+def test_overflowing_lists_fall_back_to_the_grid(cloud, monkeypatch):
+    """With 8 slots every particle's neighbours overflow its list: the rates are the grid's."""
+    import taichi_sph.hydro.sph as sph
+
+    monkeypatch.setattr(sph, "list_slots", lambda *a, **k: 8)
+    sim, q = make_cloud()
+    assert np.all(sim.system.hydro.pairs.count.to_numpy()[:len(q["h"])] == 9)
+    _, p = cloud
+    for name in ("rho", "a", "dudt"):
+        np.testing.assert_allclose(p[name], q[name], rtol=1e-12, atol=1e-12 * np.abs(q[name]).max(), err_msg=name)
 
 
 def _pair_table(p):

@@ -8,12 +8,13 @@ f64 need two):
   numpy all-pairs sum in the same process, with the force error of each mode
   (tools/bench_gravity.py);
 * ``hydro``: the ``sedov`` scene (hydro only) at two sizes: neighbour pairs/s
-  of the density and force passes, the mean number of density iterations per
+  of the first density pass (from the grid, listing the neighbours), a later one
+  and the force pass (from that list), the mean number of density iterations per
   step, particle updates per second;
 * ``impact``: the whole ``benz1986`` step (hydro + Tillotson + gravity) against N;
 * ``step``: one ``ic_file`` step on a given IC (``--ic``; the 31,740-particle
   benchmark is made by ``python ../shared/tools/make_impact_ic.py 30000 ic.hdf5``
-  with WoMa from pip), broken into neighbour build / density / EOS / forces /
+  with WoMa from pip), broken into neighbour grid / neighbour list / density / EOS / forces /
   gravity / the rest (integrator kicks and drifts, time step, host syncs), beside
   SWIFT's recorded 0.44 s per all-active step on the same file and machine class;
 * ``--race``: the whole run SWIFT timed, ``taichi-sph run ic_file --set ic=FILE --set
@@ -91,11 +92,12 @@ def _pass_rates(sim):
     hyd, n = sim.system.hydro, sim.system.n
     pairs = int(sim.system.p.get("n_ngb").sum())
 
-    def density_pass():
+    def density_pass(it):
         hyd._reset_done(n)
-        hyd._density_iteration(n, 0)
+        hyd._density_iteration(n, it)
 
-    return {"pairs": pairs, "density_pairs_per_s": pairs / _best(density_pass),
+    return {"pairs": pairs, "first_density_pairs_per_s": pairs / _best(lambda: density_pass(0)),
+            "later_density_pairs_per_s": pairs / _best(lambda: density_pass(1)),
             "force_pairs_per_s": pairs / _best(lambda: hyd.compute_forces(n))}
 
 
@@ -133,8 +135,9 @@ def part_step(ic, steps):
     sim = ts.Simulation.from_scene("ic_file", ic=str(ic), progress=False)
     _warm(sim)
     system, hyd = sim.system, sim.system.hydro
-    parts = {"neighbour_build": 0.0, "density": 0.0, "eos": 0.0, "forces": 0.0, "gravity": 0.0}
-    targets = {"neighbour_build": (hyd, "build_grid"), "density": (hyd, "_density_iteration"),
+    parts = {"neighbour_build": 0.0, "neighbour_list": 0.0, "density": 0.0, "eos": 0.0, "forces": 0.0, "gravity": 0.0}
+    targets = {"neighbour_build": (hyd, "build_grid"), "neighbour_list": (hyd, "list_neighbours"),
+               "density": (hyd, "_density_iteration"),
                "eos": (hyd, "compute_state"), "forces": (hyd, "compute_forces"),
                "gravity": (system.gravity, "accumulate")}
     originals = {}

@@ -23,14 +23,27 @@ linear momentum is conserved to round-off. Velocity divergence and curl (for
 the Balsara switch and dh/dt) are gathered in the density loop:
 div v_i = -1/(Omega_i rho_i) sum_j m_j v_ij . grad W_ij(h_i) (Price 2012 eq. 97).
 """
+import math
+
 import numpy as np
 import taichi as ti
 
 from ..errors import HRunaway
+from ..neighbours import NeighbourList
 
 NEWTON_ITERATIONS = 10  # Newton-Raphson iterations of the h solve before bisection takes over
 NO_BOUND = 1e30  # an open end of the bracket (fits f32)
 SIGNAL_BETA = 3.0  # beta of the signal velocity v_sig,ij = c_i + c_j - beta w_ij (Price 2012 eq. 103; SWIFT)
+LIST_SKIN = 1.05  # the neighbour list holds j within 1.05 H_i (and H_j): room for h to grow in the solve
+LIST_SLOTS_MAX = 256  # a particle with more neighbours than its slots is gathered from the grid
+
+
+def list_slots(dim: int, support: float, eta: float, skin: float = LIST_SKIN) -> int:
+    """Neighbour-list slots per particle: 1.6 x the neighbours in a sphere of radius skin x support x
+    eta x (mean spacing) (a margin for the symmetric pairs and uneven h), a multiple of 16."""
+    volume = {1: 2.0, 2: math.pi, 3: 4.0 / 3.0 * math.pi}[dim]
+    expected = volume * (skin * support * eta) ** dim
+    return int(min(LIST_SLOTS_MAX, 16 * math.ceil(1.6 * expected / 16)))
 
 
 @ti.data_oriented
@@ -75,30 +88,33 @@ class SPHHydro:
         self.max_h_field = ti.field(particles.real, self.levels)  # largest h per neighbour-grid level
         self.h_lo = ti.field(particles.real, particles.capacity)  # bracket of the h solve's root
         self.h_hi = ti.field(particles.real, particles.capacity)
+        self.unsolved = ti.field(ti.i32, particles.capacity)  # 1: not solved this evaluation (inactive)
+        self.pairs = NeighbourList(self.p.x, self.p.h, self.support, list_slots(self.dim, self.support, self.eta),
+                                   LIST_SKIN)
 
     # ---------------------------------------------------------------- density
     @ti.func
     def _density_work(self, i, j, dx, acc: ti.template()):
+        # branch-free: every pair's terms are formed and those beyond the support weighted by 0
         r2 = dx.dot(dx)
         hi = self.p.h[i]
-        if r2 < (self.support * hi) ** 2:
-            r = ti.sqrt(r2)
-            w, dwdr, dwdh = self.kernel.terms(r, 1.0 / hi)
-            mj = self.p.m[j]
-            acc[0] += mj * w
-            acc[1] += mj * dwdh
-            acc[2] += 1.0
-            if r > 0.0:
-                g = (mj * dwdr / r) * dx  # m_j grad_i W_ij(h_i)
-                vij = self.p.v[i] - self.p.v[j]
-                acc[3] += vij.dot(g)
-                if ti.static(self.dim == 2):
-                    acc[4] += vij[0] * g[1] - vij[1] * g[0]
-                if ti.static(self.dim == 3):
-                    c = vij.cross(g)
-                    acc[4] += c[0]
-                    acc[5] += c[1]
-                    acc[6] += c[2]
+        inside = r2 < (self.support * hi) ** 2
+        r = ti.sqrt(r2)
+        w, dwdr, dwdh = self.kernel.terms(r, 1.0 / hi)
+        mj = ti.select(inside, self.p.m[j], 0.0)
+        acc[0] += mj * w
+        acc[1] += mj * dwdh
+        acc[2] += ti.select(inside, 1.0, 0.0)
+        g = ti.select(r > 0.0, mj * dwdr / r, 0.0) * dx  # m_j grad_i W_ij(h_i); 0 for j = i
+        vij = self.p.v[i] - self.p.v[j]
+        acc[3] += vij.dot(g)
+        if ti.static(self.dim == 2):
+            acc[4] += vij[0] * g[1] - vij[1] * g[0]
+        if ti.static(self.dim == 3):
+            c = vij.cross(g)
+            acc[4] += c[0]
+            acc[5] += c[1]
+            acc[6] += c[2]
 
     @ti.kernel
     def _density_iteration(self, n: ti.i32, it: ti.i32) -> ti.i32:
@@ -110,8 +126,11 @@ class SPHHydro:
                 self.h_hi[i] = NO_BOUND
             if self.p.h_done[i] == 0:
                 acc = ti.Vector([0.0] * 7)
-                self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._density_work, acc,
-                                             False)
+                if self.pairs.holds(i, self.p.h[i]):
+                    self.pairs.for_each(i, self.grid, self._density_work, acc)
+                else:
+                    self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._density_work, acc,
+                                                 False)
                 hi = self.p.h[i]
                 rho = acc[0]
                 rho_h = self.p.m[i] * (self.eta / hi) ** d
@@ -164,6 +183,7 @@ class SPHHydro:
             self.p.h_done[i] = 0
             if ti.static(self.masked):  # individual time steps: only active particles are solved
                 self.p.h_done[i] = 1 - self.p.active[i]
+            self.unsolved[i] = self.p.h_done[i]
 
     @property
     def masked(self) -> bool:
@@ -175,17 +195,28 @@ class SPHHydro:
         """Rebin the particles by position and kernel support."""
         self.grid.rebuild(self.p.x, n, self.p.h, self.support)
 
+    def list_neighbours(self, n: int) -> None:
+        """List the neighbours of the particles to be solved, from the grid as it is (:class:`NeighbourList`)."""
+        self.pairs.build(self.grid, n, self.unsolved)
+
     def compute_density(self, n: int) -> None:
-        """Grad-h density, Omega, div v and |curl v| for the first n particles; rebuilds the grid."""
+        """Grad-h density, Omega, div v and |curl v| for the first n particles; rebuilds the grid and the
+        neighbour list (listed again at the end if an h left the list's skin or the grid was rebuilt for
+        a grown h, so that the forces can use it)."""
         self._reset_done(n)
         self.build_grid(n)
+        self.list_neighbours(n)
+        regridded = False
         for it in range(self.max_iter):
             left = self._density_iteration(n, it)
             if left == 0:
+                if regridded or not self.pairs.all_within_skin(n):
+                    self.list_neighbours(n)
                 break
             self._max_h(n)
             if not self.grid.covers(self.max_h_field.to_numpy()):
                 self.grid.rebuild(self.p.x, n, self.p.h, self.support)
+                regridded = True
         else:
             done = self.p.get("h_done")
             i = int(np.flatnonzero(done == 0)[0])
@@ -246,19 +277,18 @@ class SPHHydro:
         vr = vij.dot(er)
         fa = Ai * dwi + Aj * dwj
         du = Ai * dwi * vr
-        if ti.static(self.use_viscosity):
-            if vr < 0.0:
-                hij = 0.5 * (hi + hj)
-                mu = hij * vr * r / (r * r + self.eta2 * hij * hij)
-                cbar = 0.5 * (self.p.cs[i] + self.p.cs[j])
-                rhobar = 0.5 * (self.p.rho[i] + self.p.rho[j])
-                Pi = (-self.alpha * cbar * mu + self.beta * mu * mu) / rhobar
-                Pi *= 0.5 * (self.p.balsara[i] + self.p.balsara[j])
-                dwbar = 0.5 * (dwi + dwj)
-                fa += Pi * dwbar
-                du += 0.5 * Pi * dwbar * vr
-                if ti.static(not self.signal_velocity):
-                    out[self.dim + 1] = -mu
+        if ti.static(self.use_viscosity):  # only approaching pairs (v_ij . r_ij < 0): mu = 0 otherwise
+            hij = 0.5 * (hi + hj)
+            mu = hij * ti.min(vr, 0.0) * r / (r * r + self.eta2 * hij * hij)
+            cbar = 0.5 * (self.p.cs[i] + self.p.cs[j])
+            rhobar = 0.5 * (self.p.rho[i] + self.p.rho[j])
+            Pi = (-self.alpha * cbar * mu + self.beta * mu * mu) / rhobar
+            Pi *= 0.5 * (self.p.balsara[i] + self.p.balsara[j])
+            dwbar = 0.5 * (dwi + dwj)
+            fa += Pi * dwbar
+            du += 0.5 * Pi * dwbar * vr
+            if ti.static(not self.signal_velocity):
+                out[self.dim + 1] = -mu
         if ti.static(self.signal_velocity):
             out[self.dim + 1] = self.p.cs[i] + self.p.cs[j] - SIGNAL_BETA * ti.min(vr, 0.0)
         for k in ti.static(range(self.dim)):
@@ -268,24 +298,30 @@ class SPHHydro:
 
     @ti.func
     def _force_work(self, i, j, dx, acc: ti.template()):
+        # branch-free: every pair's terms are formed and those of j = i or beyond the support weighted by 0
         r2 = dx.dot(dx)
-        if r2 > 0.0 and self.in_support(i, j, r2):
-            f = self.pair_force(i, j, dx, r2)
-            for k in ti.static(range(self.dim + 1)):
-                acc[k] += f[k]
-            acc[self.dim + 1] = ti.max(acc[self.dim + 1], f[self.dim + 1])
+        keep = r2 > 0.0 and self.in_support(i, j, r2)
+        f = self.pair_force(i, j, dx, ti.select(keep, r2, 1.0))
+        w = ti.select(keep, 1.0, 0.0)
+        for k in ti.static(range(self.dim + 1)):
+            acc[k] += w * f[k]
+        acc[self.dim + 1] = ti.max(acc[self.dim + 1], w * f[self.dim + 1])
 
     @ti.kernel
     def compute_forces(self, n: ti.i32):
         """Set a (hydro part) and du/dt; vsig for the Courant condition (:meth:`courant_dt`; of the
-        active particles only, with individual time steps)."""
+        active particles only, with individual time steps). After :meth:`compute_density` at the
+        same positions (its neighbour list)."""
         for i in range(n):
             go = 1
             if ti.static(self.masked):
                 go = self.p.active[i]
             if go:
                 acc = ti.Vector([0.0] * (self.dim + 2))
-                self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._force_work, acc)
+                if self.pairs.holds(i, self.p.h[i]):  # every h is within the skin (compute_density)
+                    self.pairs.for_each(i, self.grid, self._force_work, acc)
+                else:
+                    self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._force_work, acc)
                 for k in ti.static(range(self.dim)):
                     self.p.a[i][k] = acc[k]
                 self.p.dudt[i] = acc[self.dim]

@@ -1,0 +1,119 @@
+"""A neighbour list built once per rate evaluation from a :class:`~.hash_grid.HashGrid` (Verlet 1967's
+list with a skin, in the fixed-stride form of GPU SPH codes).
+
+Each particle i keeps, in ``slots`` entries of one flat array, the indices j found by the grid's
+symmetric gather of reach skin * H_i with r_ij < skin * max(H_i, H_j) (H = scale * h at the build),
+in the grid's visiting order (so a sum over the list adds the same terms in the same order as a
+gather from the grid). The symmetric gather finds every j with r_ij < H_j within the grid's bound
+on H_j (its level's reach), so the list holds every pair within max(H_i, H_j) while every h stays
+within the skin of its value at the build and inside the grid's bounds. The density iterations and
+the force pass read the list instead of scanning cells: the grid's rows hold ~3.5 candidates per
+neighbour, and its gather is scalar code with a branch per candidate.
+
+The list holds for particle i while h_i <= skin * h_i(build) (:meth:`holds`) and i's neighbours
+fitted its slots; otherwise the caller gathers from the grid. A pass that needs every pair within
+max(H_i, H_j), as the forces do, needs every particle's h within the skin (:meth:`all_within_skin`)
+and the grid it was built from still covering them.
+"""
+import taichi as ti
+
+from .. import backend
+
+
+@ti.data_oriented
+class NeighbourList:
+    """Room for ``slots`` neighbours of each particle of the fields ``x`` (positions) and ``h``
+    (smoothing lengths), whose supports are H = ``scale`` * h; ``skin`` >= 1."""
+
+    def __init__(self, x, h, scale: float, slots: int, skin: float = 1.05):
+        if not skin >= 1.0:
+            raise ValueError(f"skin={skin}: must be >= 1")
+        self.x = x
+        self.h = h
+        self.scale = float(scale)
+        capacity = x.shape[0]
+        self.slots = int(slots)
+        self.skin = float(skin)
+        self.entries = ti.field(ti.i32, capacity * (self.slots + 1))  # per particle: its slots and a spare
+        self.count = ti.field(ti.i32, capacity)  # neighbours of i; slots + 1: they did not fit
+        self.h_built = ti.field(backend.current().real, capacity)
+        self.n_outside = ti.field(ti.i32, ())
+
+    @ti.func
+    def begin(self, i):
+        """Start particle i's list at its smoothing length now."""
+        self.h_built[i] = self.h[i]
+
+    @ti.func
+    def offer(self, i, j, dx, count):
+        """Append j to i's list if r_ij < skin * max(H_i, H_j) (``dx`` = x_i - x_j); ``count``: the
+        neighbours listed so far. Returns the new count (it may exceed the slots: :meth:`finish`)."""
+        reach = ti.static(self.skin * self.scale) * ti.max(self.h[i], self.h[j])
+        # branch-free: j is always written, to the next slot (the last one, a spare, once they are full),
+        # and kept by counting it
+        self.entries[i * (self.slots + 1) + ti.min(count, self.slots)] = j
+        return count + ti.select(dx.dot(dx) < reach * reach, 1, 0)
+
+    @ti.func
+    def finish(self, i, count):
+        """End i's list with ``count`` neighbours (more than the slots: not listed)."""
+        self.count[i] = ti.min(count, self.slots + 1)
+
+    @ti.func
+    def drop(self, i):
+        """Particle i has no list (it is gathered from the grid)."""
+        self.h_built[i] = self.h[i]
+        self.count[i] = self.slots + 1
+
+    @ti.func
+    def _add(self, i, j, dx, acc: ti.template()):
+        acc[0] = self.offer(i, j, dx, acc[0])
+
+    @ti.kernel
+    def _build(self, grid: ti.template(), n: ti.i32, skip: ti.template()):
+        for i in range(n):
+            if skip[i] == 0:
+                self.begin(i)
+                acc = ti.Vector([0], ti.i32)
+                grid.for_each_neighbour(i, self.x[i], ti.static(self.skin * self.scale) * self.h[i], self._add, acc)
+                self.finish(i, acc[0])
+            else:
+                self.drop(i)
+
+    @ti.kernel
+    def clear(self, n: ti.i32):
+        """No particle has a list: every gather goes to the grid."""
+        for i in range(n):
+            self.drop(i)
+
+    def build(self, grid, n: int, skip) -> None:
+        """List the neighbours of the first n particles but those with ``skip[i] != 0`` (an i32 field),
+        from ``grid`` (built from the same x and h)."""
+        self._build(grid, n, skip)
+
+    @ti.func
+    def holds(self, i, hi):
+        """Whether the list has every j with r_ij < H_i for particle i's smoothing length ``hi``."""
+        return self.count[i] <= self.slots and hi <= self.skin * self.h_built[i]
+
+    @ti.func
+    def for_each(self, i, grid: ti.template(), work: ti.template(), acc: ti.template()):
+        """Call ``work(i, j, dx, acc)`` for every listed j (dx = x_i - x_j, minimum image by ``grid``), in
+        the grid's order."""
+        xi = self.x[i]
+        base = i * (self.slots + 1)
+        for s in range(base, base + self.count[i]):
+            j = self.entries[s]
+            work(i, j, grid.separation(xi, self.x[j]), acc)
+
+    @ti.kernel
+    def _outside(self, n: ti.i32) -> ti.i32:
+        c = 0
+        for i in range(n):
+            if self.h[i] > self.skin * self.h_built[i]:
+                c += 1
+        return c
+
+    def all_within_skin(self, n: int) -> bool:
+        """Whether every particle's h is within the skin of its h at the build."""
+        return self._outside(n) == 0
