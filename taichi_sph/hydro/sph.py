@@ -22,6 +22,10 @@ viscosity of :mod:`.viscosity`. Each pair term is antisymmetric in i, j, so the
 linear momentum is conserved to round-off. Velocity divergence and curl (for
 the Balsara switch and dh/dt) are gathered in the density loop:
 div v_i = -1/(Omega_i rho_i) sum_j m_j v_ij . grad W_ij(h_i) (Price 2012 eq. 97).
+
+The pairs come from a :class:`~taichi_sph.neighbours.NeighbourList` listed from the grid at the
+start of each density solve (a particle it does not hold is gathered from the grid); each pair's
+terms are formed branch-free and weighted by 0 beyond the support.
 """
 import math
 

@@ -1,10 +1,9 @@
 """A neighbour list built once per rate evaluation from a :class:`~.hash_grid.HashGrid` (Verlet 1967's
 list with a skin, in the fixed-stride form of GPU SPH codes).
 
-Each particle i keeps, in ``slots`` entries of one flat array, the indices j found by the grid's
-symmetric gather of reach skin * H_i with r_ij < skin * max(H_i, H_j) (H = scale * h at the build),
-in the grid's visiting order (so a sum over the list adds the same terms in the same order as a
-gather from the grid). The symmetric gather finds every j with r_ij < H_j within the grid's bound
+Each particle i keeps, in ``slots`` entries of one flat array (and a spare), the indices j found by
+the grid's symmetric gather of reach skin * H_i with r_ij < skin * max(H_i, H_j) (H = scale * h at
+the build), in the grid's visiting order. The symmetric gather finds every j with r_ij < H_j within the grid's bound
 on H_j (its level's reach), so the list holds every pair within max(H_i, H_j) while every h stays
 within the skin of its value at the build and inside the grid's bounds. The density iterations and
 the force pass read the list instead of scanning cells: the grid's rows hold ~3.5 candidates per
@@ -32,12 +31,13 @@ class NeighbourList:
         self.h = h
         self.scale = float(scale)
         capacity = x.shape[0]
+        if capacity * (slots + 1) >= 2**31:
+            raise ValueError(f"a neighbour list of {slots} slots for {capacity} particles exceeds 2^31 entries")
         self.slots = int(slots)
         self.skin = float(skin)
         self.entries = ti.field(ti.i32, capacity * (self.slots + 1))  # per particle: its slots and a spare
         self.count = ti.field(ti.i32, capacity)  # neighbours of i; slots + 1: they did not fit
         self.h_built = ti.field(backend.current().real, capacity)
-        self.n_outside = ti.field(ti.i32, ())
 
     @ti.func
     def begin(self, i):
