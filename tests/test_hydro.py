@@ -130,8 +130,14 @@ def make_cloud(newton_iterations=None, courant_form="monaghan", courant=0.3, nei
     hyd = sim.system.hydro
     if newton_iterations is not None:
         hyd.newton_iterations = newton_iterations
-    if not neighbour_list:
-        hyd.list_neighbours = hyd.pairs.clear
+    if not neighbour_list:  # no particle listed: every one overflowed, as far as the passes know
+
+        def no_lists(n):
+            hyd.pairs.clear(n)
+            hyd.overflowed = n
+
+        hyd.list_neighbours = no_lists
+        hyd.pairs.relist_outside = lambda *args: (0, 0)
     sim.system.rates()
     return sim, sim.particles()
 
@@ -187,7 +193,7 @@ def test_cloud_density_matches_brute_force(cloud):
 def test_neighbour_list_gives_the_grid_gathers_rates(cloud):
     """The rates from the neighbour list equal those gathered from the grid (the same pairs, summed
     in the same order but where a row's cells differ): a poor first guess of h moves many h beyond
-    the list's skin during the solve, so both the list and its fallback to the grid are used."""
+    the list's skin during the solve, so those particles are listed again, and all at the end."""
     _, p = cloud
     _, q = make_cloud(neighbour_list=False)
     for name in ("h", "rho", "omega", "divv", "curlv", "a", "dudt", "vsig"):

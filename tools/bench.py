@@ -74,9 +74,9 @@ def _density_iterations(sim, steps=3):
     original = hyd._density_iteration
     pending = {"count": n}
 
-    def counted(n_, it):
+    def counted(n_, it, *rest):
         visited[0] += n if it == 0 else pending["count"]
-        left = original(n_, it)
+        left = original(n_, it, *rest)
         pending["count"] = left
         return left
 
@@ -94,7 +94,7 @@ def _pass_rates(sim):
 
     def density_pass(it):
         hyd._reset_done(n)
-        hyd._density_iteration(n, it)
+        hyd._density_iteration(n, it, hyd.grid_fallback)
 
     return {"pairs": pairs, "first_density_pairs_per_s": pairs / _best(lambda: density_pass(0)),
             "later_density_pairs_per_s": pairs / _best(lambda: density_pass(1)),

@@ -93,6 +93,7 @@ class SPHHydro:
         self.h_lo = ti.field(particles.real, particles.capacity)  # bracket of the h solve's root
         self.h_hi = ti.field(particles.real, particles.capacity)
         self.unsolved = ti.field(ti.i32, particles.capacity)  # 1: not solved this evaluation (inactive)
+        self.overflowed = 0  # particles whose neighbours overflowed their lists (gathered from the grid)
         self.pairs = NeighbourList(self.p.x, self.p.h, self.support, list_slots(self.dim, self.support, self.eta),
                                    LIST_SKIN)
 
@@ -121,7 +122,7 @@ class SPHHydro:
             acc[6] += c[2]
 
     @ti.kernel
-    def _density_iteration(self, n: ti.i32, it: ti.i32) -> ti.i32:
+    def _density_iteration(self, n: ti.i32, it: ti.i32, grid_fallback: ti.template()) -> ti.i32:
         left = 0
         d = ti.static(self.dim)
         for i in range(n):
@@ -130,11 +131,14 @@ class SPHHydro:
                 self.h_hi[i] = NO_BOUND
             if self.p.h_done[i] == 0:
                 acc = ti.Vector([0.0] * 7)
-                if self.pairs.holds(i, self.p.h[i]):
-                    self.pairs.for_each(i, self.grid, self._density_work, acc)
+                if ti.static(grid_fallback):  # some lists overflowed: those particles from the grid
+                    if self.pairs.holds(i, self.p.h[i]):
+                        self.pairs.for_each(i, self.grid, self._density_work, acc)
+                    else:
+                        self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._density_work,
+                                                     acc, False)
                 else:
-                    self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._density_work, acc,
-                                                 False)
+                    self.pairs.for_each(i, self.grid, self._density_work, acc)
                 hi = self.p.h[i]
                 rho = acc[0]
                 rho_h = self.p.m[i] * (self.eta / hi) ** d
@@ -201,26 +205,37 @@ class SPHHydro:
 
     def list_neighbours(self, n: int) -> None:
         """List the neighbours of the particles to be solved, from the grid as it is (:class:`NeighbourList`)."""
-        self.pairs.build(self.grid, n, self.unsolved)
+        self.overflowed = self.pairs.build(self.grid, n, self.unsolved)
+
+    @property
+    def grid_fallback(self) -> bool:
+        """Whether some particle's neighbours overflowed its list, so the passes also gather from the grid
+        (a second compilation of the density and force kernels, made only when a run needs it)."""
+        return self.overflowed > 0
 
     def compute_density(self, n: int) -> None:
         """Grad-h density, Omega, div v and |curl v| for the first n particles; rebuilds the grid and the
-        neighbour list (listed again at the end if an h left the list's skin or the grid was rebuilt for
-        a grown h, so that the forces can use it)."""
+        neighbour list. A particle whose h leaves the list's skin is listed again before the next pass;
+        if any was, or the grid was rebuilt for a grown h, all are listed again at the end, so that the
+        forces have every pair."""
         self._reset_done(n)
         self.build_grid(n)
         self.list_neighbours(n)
-        regridded = False
+        relist = False
         for it in range(self.max_iter):
-            left = self._density_iteration(n, it)
+            left = self._density_iteration(n, it, self.grid_fallback)
             if left == 0:
-                if regridded or not self.pairs.all_within_skin(n):
+                if relist:
                     self.list_neighbours(n)
                 break
             self._max_h(n)
             if not self.grid.covers(self.max_h_field.to_numpy()):
                 self.grid.rebuild(self.p.x, n, self.p.h, self.support)
-                regridded = True
+                relist = True
+            stale, overflowed = self.pairs.relist_outside(self.grid, n, self.p.h_done)
+            if stale:
+                relist = True
+                self.overflowed += overflowed
         else:
             done = self.p.get("h_done")
             i = int(np.flatnonzero(done == 0)[0])
@@ -311,21 +326,27 @@ class SPHHydro:
             acc[k] += w * f[k]
         acc[self.dim + 1] = ti.max(acc[self.dim + 1], w * f[self.dim + 1])
 
-    @ti.kernel
-    def compute_forces(self, n: ti.i32):
+    def compute_forces(self, n: int) -> None:
         """Set a (hydro part) and du/dt; vsig for the Courant condition (:meth:`courant_dt`; of the
         active particles only, with individual time steps). After :meth:`compute_density` at the
         same positions (its neighbour list)."""
+        self._forces(n, self.grid_fallback)
+
+    @ti.kernel
+    def _forces(self, n: ti.i32, grid_fallback: ti.template()):
         for i in range(n):
             go = 1
             if ti.static(self.masked):
                 go = self.p.active[i]
             if go:
                 acc = ti.Vector([0.0] * (self.dim + 2))
-                if self.pairs.holds(i, self.p.h[i]):  # every h is within the skin (compute_density)
-                    self.pairs.for_each(i, self.grid, self._force_work, acc)
+                if ti.static(grid_fallback):  # some lists overflowed: those particles from the grid
+                    if self.pairs.holds(i, self.p.h[i]):
+                        self.pairs.for_each(i, self.grid, self._force_work, acc)
+                    else:
+                        self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._force_work, acc)
                 else:
-                    self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._force_work, acc)
+                    self.pairs.for_each(i, self.grid, self._force_work, acc)
                 for k in ti.static(range(self.dim)):
                     self.p.a[i][k] = acc[k]
                 self.p.dudt[i] = acc[self.dim]

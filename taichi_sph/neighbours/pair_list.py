@@ -10,9 +10,10 @@ the force pass read the list instead of scanning cells: the grid's rows hold ~3.
 neighbour, and its gather is scalar code with a branch per candidate.
 
 The list holds for particle i while h_i <= skin * h_i(build) (:meth:`holds`) and i's neighbours
-fitted its slots; otherwise the caller gathers from the grid. A pass that needs every pair within
-max(H_i, H_j), as the forces do, needs every particle's h within the skin (:meth:`all_within_skin`)
-and the grid it was built from still covering them.
+fitted its slots (:meth:`build` counts those that did not, for the caller to gather from the grid).
+A particle whose h leaves the skin is listed again (:meth:`relist_outside`). A pass that needs every
+pair within max(H_i, H_j), as the forces do, needs every list built at the current h and within the
+grid's bounds.
 """
 import taichi as ti
 
@@ -38,6 +39,7 @@ class NeighbourList:
         self.entries = ti.field(ti.i32, capacity * (self.slots + 1))  # per particle: its slots and a spare
         self.count = ti.field(ti.i32, capacity)  # neighbours of i; slots + 1: they did not fit
         self.h_built = ti.field(backend.current().real, capacity)
+        self.stale = ti.field(ti.i32, capacity)  # 1: to be listed again (relist_outside)
 
     @ti.func
     def begin(self, i):
@@ -70,15 +72,17 @@ class NeighbourList:
         acc[0] = self.offer(i, j, dx, acc[0])
 
     @ti.kernel
-    def _build(self, grid: ti.template(), n: ti.i32, skip: ti.template()):
+    def _build(self, grid: ti.template(), n: ti.i32, mask: ti.template(), value: ti.i32) -> ti.i32:
+        overflow = 0
         for i in range(n):
-            if skip[i] == 0:
+            if mask[i] == value:
                 self.begin(i)
                 acc = ti.Vector([0], ti.i32)
                 grid.for_each_neighbour(i, self.x[i], ti.static(self.skin * self.scale) * self.h[i], self._add, acc)
                 self.finish(i, acc[0])
-            else:
-                self.drop(i)
+                if acc[0] > self.slots:
+                    overflow += 1
+        return overflow
 
     @ti.kernel
     def clear(self, n: ti.i32):
@@ -86,10 +90,30 @@ class NeighbourList:
         for i in range(n):
             self.drop(i)
 
-    def build(self, grid, n: int, skip) -> None:
-        """List the neighbours of the first n particles but those with ``skip[i] != 0`` (an i32 field),
-        from ``grid`` (built from the same x and h)."""
-        self._build(grid, n, skip)
+    def build(self, grid, n: int, skip) -> int:
+        """List the neighbours of the first n particles but those with ``skip[i] != 0`` (an i32 field;
+        they get no list), from ``grid`` (built from the same x and h). Returns how many particles have
+        more neighbours than slots (no list either)."""
+        self.clear(n)
+        return int(self._build(grid, n, skip, 0))
+
+    @ti.kernel
+    def _mark_outside(self, n: ti.i32, done: ti.template()) -> ti.i32:
+        c = 0
+        for i in range(n):
+            self.stale[i] = 0
+            if done[i] == 0 and self.h[i] > self.skin * self.h_built[i]:
+                self.stale[i] = 1
+                c += 1
+        return c
+
+    def relist_outside(self, grid, n: int, done) -> tuple[int, int]:
+        """List again the particles not ``done`` (an i32 field) whose h left the skin, from ``grid``
+        (covering their h now). Returns (particles listed again, of them with more neighbours than slots).
+        Other particles' lists may then miss a listed-again one: list all again before a pass that needs
+        every pair within max(H_i, H_j)."""
+        stale = int(self._mark_outside(n, done))
+        return (stale, int(self._build(grid, n, self.stale, 1))) if stale else (0, 0)
 
     @ti.func
     def holds(self, i, hi):
@@ -105,15 +129,3 @@ class NeighbourList:
         for s in range(base, base + self.count[i]):
             j = self.entries[s]
             work(i, j, grid.separation(xi, self.x[j]), acc)
-
-    @ti.kernel
-    def _outside(self, n: ti.i32) -> ti.i32:
-        c = 0
-        for i in range(n):
-            if self.h[i] > self.skin * self.h_built[i]:
-                c += 1
-        return c
-
-    def all_within_skin(self, n: int) -> bool:
-        """Whether every particle's h is within the skin of its h at the build."""
-        return self._outside(n) == 0
