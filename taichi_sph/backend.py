@@ -4,7 +4,8 @@ Taichi fields cannot outlive a second ``ti.init`` (touching one segfaults), so t
 whole package goes through :func:`init`, which initialises once and refuses a
 conflicting second request instead of silently re-initialising.
 
-Compiled kernels are cached on disk (:func:`cache_dir`, up to ``CACHE_BYTES``). On the CPU,
+Compiled kernels are cached on disk (:func:`cache_dir`, up to ``CACHE_BYTES``); a lock that a
+killed process left on the cache is cleared first (:func:`clear_stale_cache_lock`). On the CPU,
 Taichi's own IR optimisations (``advanced_optimization``) are off: LLVM's optimiser does the
 work that matters there, the kernels run as fast either way, and compiling takes about half
 as long (measurements in docs/architecture.md, "Compile time").
@@ -12,6 +13,7 @@ as long (measurements in docs/architecture.md, "Compile time").
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -52,6 +54,43 @@ def cache_dir() -> Path:
     return Path(os.environ.get("TAICHI_SPH_CACHE", Path.home() / ".cache" / "taichi-sph"))
 
 
+STALE_LOCK_S = 2.0  # Taichi holds its cache lock for 20-50 ms (measured with strace) and waits 0.2 s for it
+
+
+def clear_stale_cache_lock(cache: Path) -> None:
+    """Remove ``cache/ticache.lock`` once it is ``STALE_LOCK_S`` old: its holder died.
+
+    Taichi guards the cache's metadata with an ``O_EXCL`` lock file, taken while the metadata is
+    read at ``ti.init`` and written at exit; a process killed then (SIGKILL, out of memory) leaves
+    the file, and every later process gives up on the cache after 0.2 s, warns on stderr and
+    compiles everything again. A younger lock is waited for (its holder is alive and quick). An
+    flock on ``cache/ticache.lock.guard`` (freed by the OS when its holder dies) keeps two
+    starting processes from removing each other's fresh lock.
+    """
+    lock = cache / "ticache.lock"
+    if not lock.exists():
+        return
+    fd = os.open(cache / "ticache.lock.guard", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            import fcntl
+
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except ImportError:  # not POSIX: no guard
+            pass
+        while True:
+            try:
+                age = time.time() - lock.stat().st_mtime
+            except FileNotFoundError:
+                return
+            if not -STALE_LOCK_S < age < STALE_LOCK_S:  # stale, or dated in the future by a clock change
+                lock.unlink(missing_ok=True)
+                return
+            time.sleep(0.05)
+    finally:
+        os.close(fd)
+
+
 def init(arch: str | None = None, precision: str | None = None) -> Backend:
     """Initialise Taichi once. ``arch`` in cpu|cuda|auto, ``precision`` in f64|f32.
 
@@ -80,6 +119,7 @@ def init(arch: str | None = None, precision: str | None = None) -> Backend:
     real = ti.f64 if precision == "f64" else ti.f32
     cache = cache_dir() / "kernels"
     cache.mkdir(parents=True, exist_ok=True)
+    clear_stale_cache_lock(cache)
     ti.init(
         arch=ti_arch,
         default_fp=real,

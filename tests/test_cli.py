@@ -207,3 +207,55 @@ def test_cli_module_entry_point():
     proc = subprocess.run([sys.executable, "-W", "ignore::RuntimeWarning", "-m", "taichi_sph.cli", "run",
                            "nosuchscene"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "nosuchscene" in error_line(proc)
+
+
+# ---------------------------------------------------------------- the kernel cache
+TINY_PROGRAM = """
+import taichi as ti
+from taichi_sph import backend
+backend.init()
+x = ti.field(ti.f64, 4)
+@ti.kernel
+def fill(a: ti.f64):
+    for i in x:
+        x[i] = a * i
+fill(2.0)
+print(x.to_numpy().sum())
+"""
+
+
+def test_a_lock_left_by_a_killed_process_does_not_disable_the_kernel_cache(tmp_path):
+    """Taichi's O_EXCL cache lock, left behind (as by a SIGKILL), is cleared: no warnings, the cache is written."""
+    cache = tmp_path / "cache"
+    (cache / "kernels").mkdir(parents=True)
+    lock = cache / "kernels" / "ticache.lock"
+    lock.touch()
+    os.utime(lock, (time.time() - 60, time.time() - 60))
+    env = {**os.environ, "TAICHI_SPH_CACHE": str(cache)}
+    program = tmp_path / "tiny.py"  # Taichi reads a kernel's source from its file
+    program.write_text(TINY_PROGRAM)
+    proc = subprocess.run([sys.executable, str(program)], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split()[-1] == "12.0"
+    assert "Lock" not in proc.stderr and not lock.exists(), proc.stderr
+    assert (cache / "kernels" / "ticache.tcb").exists()  # the compiled kernel was cached
+
+
+def test_a_live_cache_lock_is_waited_for_and_a_dead_one_removed(tmp_path):
+    import threading
+
+    from taichi_sph.backend import STALE_LOCK_S, clear_stale_cache_lock
+
+    lock = tmp_path / "ticache.lock"
+    lock.touch()
+    threading.Timer(0.3, lock.unlink).start()  # a live holder releases its lock
+    t0 = time.perf_counter()
+    clear_stale_cache_lock(tmp_path)
+    assert 0.25 < time.perf_counter() - t0 < STALE_LOCK_S
+
+    lock.touch()  # nobody releases this one
+    t0 = time.perf_counter()
+    clear_stale_cache_lock(tmp_path)
+    assert not lock.exists() and time.perf_counter() - t0 > STALE_LOCK_S - 0.2
+
+    clear_stale_cache_lock(tmp_path)  # no lock: returns at once
