@@ -2,8 +2,8 @@
 
 Bad input (unknown scene or parameter, out-of-range or unreadable value) must
 exit 2 with a one-line message naming the culprit and the allowed values,
-before the Taichi runtime starts (no "[Taichi] Starting on arch" line, well
-under ~5 s, no output folder). A short Sod run writes summary.json and SWIFT
+before the Taichi runtime starts (no "[Taichi] Starting on arch" line, no output
+folder, in seconds rather than a compile's minutes). A short Sod run writes summary.json and SWIFT
 layout snapshots, the last one at exactly t_end. Scene files run as scripts.
 """
 import json
@@ -24,7 +24,9 @@ _SCRIPT = Path(sys.executable).with_name("taichi-sph")
 CLI = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "taichi_sph.cli"]
 #: ti.init's banner: present only once the runtime (and so kernel compilation) has started.
 RUNTIME_STARTED = "Starting on arch"
-FAST_S = 5.0
+#: A bad-input exit takes ~1.5 s (importing Taichi); the bound allows a loaded 2-core machine (5.1 s was
+#: seen beside a study and the suite's other worker) and still fails a run that set up a scene first.
+FAST_S = 15.0
 
 
 def taichi_sph(*args, cwd=None, timeout=120):
