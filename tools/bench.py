@@ -96,9 +96,11 @@ def _pass_rates(sim):
         hyd._reset_done(n)
         hyd._density_iteration(n, it, hyd.grid_fallback)
 
-    return {"pairs": pairs, "first_density_pairs_per_s": pairs / _best(lambda: density_pass(0)),
-            "later_density_pairs_per_s": pairs / _best(lambda: density_pass(1)),
-            "force_pairs_per_s": pairs / _best(lambda: hyd.compute_forces(n))}
+    t_first, t_later = _best(lambda: density_pass(0)), _best(lambda: density_pass(1))
+    t_force = _best(lambda: hyd.compute_forces(n))
+    return {"pairs": pairs, "first_density_pairs_per_s": pairs / t_first, "later_density_pairs_per_s": pairs / t_later,
+            "force_pairs_per_s": pairs / t_force,
+            "density_and_force_pairs_per_s": 2 * pairs / (t_first + t_force)}  # issue 11's "together"
 
 
 def part_hydro(sizes, steps):

@@ -88,6 +88,8 @@ class SPHHydro:
         self.signal_velocity = courant_form == "signal_velocity"  # vsig and courant_dt's form
         self.newton_iterations = NEWTON_ITERATIONS  # read when the kernels compile (0: bisect once bracketed)
         self.support = kernel.support
+        self.real = particles.real
+        self.bits = ti.i64 if self.real == ti.f64 else ti.i32  # an integer as wide as the reals
         self.levels = grid.levels
         self.max_h_field = ti.field(particles.real, self.levels)  # largest h per neighbour-grid level
         self.h_lo = ti.field(particles.real, particles.capacity)  # bracket of the h solve's root
@@ -317,14 +319,17 @@ class SPHHydro:
 
     @ti.func
     def _force_work(self, i, j, dx, acc: ti.template()):
-        # branch-free: every pair's terms are formed and those of j = i or beyond the support weighted by 0
+        # branch-free: every pair's terms are formed and those of j = i or beyond the support weighted by 0.
+        # acc = (sums of dv/dt and du/dt, max of v_sig as bits): v_sig terms are >= 0, so their maximum is
+        # that of their IEEE bit patterns read as integers, a reduction LLVM vectorises (a floating-point
+        # max would need no-NaN fast-math, which Taichi does not set); the loop then runs 4 pairs at a time.
         r2 = dx.dot(dx)
-        keep = r2 > 0.0 and self.in_support(i, j, r2)
+        keep = (r2 > 0.0) & self.in_support(i, j, r2)
         f = self.pair_force(i, j, dx, ti.select(keep, r2, 1.0))
         w = ti.select(keep, 1.0, 0.0)
         for k in ti.static(range(self.dim + 1)):
-            acc[k] += w * f[k]
-        acc[self.dim + 1] = ti.max(acc[self.dim + 1], w * f[self.dim + 1])
+            acc[0][k] += w * f[k]
+        acc[1][0] = ti.max(acc[1][0], ti.bit_cast(w * f[self.dim + 1], self.bits))
 
     def compute_forces(self, n: int) -> None:
         """Set a (hydro part) and du/dt; vsig for the Courant condition (:meth:`courant_dt`; of the
@@ -339,20 +344,22 @@ class SPHHydro:
             if ti.static(self.masked):
                 go = self.p.active[i]
             if go:
-                acc = ti.Vector([0.0] * (self.dim + 2))
+                acc = ti.Vector([0.0] * (self.dim + 1))
+                vsig = ti.Vector([0], self.bits)  # passed with acc, not assigned: a Taichi assignment copies
                 if ti.static(grid_fallback):  # some lists overflowed: those particles from the grid
                     if self.pairs.holds(i, self.p.h[i]):
-                        self.pairs.for_each(i, self.grid, self._force_work, acc)
+                        self.pairs.for_each(i, self.grid, self._force_work, (acc, vsig))
                     else:
-                        self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._force_work, acc)
+                        self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._force_work,
+                                                     (acc, vsig))
                 else:
-                    self.pairs.for_each(i, self.grid, self._force_work, acc)
+                    self.pairs.for_each(i, self.grid, self._force_work, (acc, vsig))
                 for k in ti.static(range(self.dim)):
                     self.p.a[i][k] = acc[k]
                 self.p.dudt[i] = acc[self.dim]
                 if ti.static(self.hold_energy):
                     self.p.dudt[i] = 0.0
-                self.p.vsig[i] = acc[self.dim + 1]
+                self.p.vsig[i] = ti.bit_cast(vsig[0], self.real)
 
     def rates(self, n: int) -> None:
         """Density, EOS and forces at the current positions, velocities and energies."""
