@@ -4,16 +4,19 @@ Taichi fields cannot outlive a second ``ti.init`` (touching one segfaults), so t
 whole package goes through :func:`init`, which initialises once and refuses a
 conflicting second request instead of silently re-initialising.
 
-Compiled kernels are cached on disk (:func:`cache_dir`, up to ``CACHE_BYTES``); a lock that a
-killed process left on the cache is cleared first (:func:`clear_stale_cache_lock`). On the CPU,
+Compiled kernels are cached on disk (:func:`cache_dir`, up to ``CACHE_BYTES``); the runtime starts
+and ends under an flock on the cache (:func:`_cache_guard`), and a lock that a killed process left
+on it is cleared first (:func:`clear_stale_cache_lock`). On the CPU,
 Taichi's own IR optimisations (``advanced_optimization``) are off: LLVM's optimiser does the
 work that matters there, the kernels run as fast either way, and compiling takes about half
 as long (measurements in docs/architecture.md, "Compile time").
 """
 from __future__ import annotations
 
+import atexit
 import os
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -57,19 +60,14 @@ def cache_dir() -> Path:
 STALE_LOCK_S = 2.0  # Taichi holds its cache lock for 20-50 ms (measured with strace) and waits 0.2 s for it
 
 
-def clear_stale_cache_lock(cache: Path) -> None:
-    """Remove ``cache/ticache.lock`` once it is ``STALE_LOCK_S`` old: its holder died.
+@contextmanager
+def _cache_guard(cache: Path):
+    """Hold an flock on ``cache/ticache.lock.guard`` (freed by the OS when its holder dies).
 
     Taichi guards the cache's metadata with an ``O_EXCL`` lock file, taken while the metadata is
-    read at ``ti.init`` and written at exit; a process killed then (SIGKILL, out of memory) leaves
-    the file, and every later process gives up on the cache after 0.2 s, warns on stderr and
-    compiles everything again. A younger lock is waited for (its holder is alive and quick). An
-    flock on ``cache/ticache.lock.guard`` (freed by the OS when its holder dies) keeps two
-    starting processes from removing each other's fresh lock.
-    """
-    lock = cache / "ticache.lock"
-    if not lock.exists():
-        return
+    read at ``ti.init`` and written when the runtime ends, and gives up after 0.2 s (a warning on
+    stderr, the cache unused); taichi-sph processes take this flock around both, so they never
+    contend for Taichi's lock."""
     fd = os.open(cache / "ticache.lock.guard", os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:
@@ -78,17 +76,36 @@ def clear_stale_cache_lock(cache: Path) -> None:
             fcntl.flock(fd, fcntl.LOCK_EX)
         except ImportError:  # not POSIX: no guard
             pass
-        while True:
-            try:
-                age = time.time() - lock.stat().st_mtime
-            except FileNotFoundError:
-                return
-            if not -STALE_LOCK_S < age < STALE_LOCK_S:  # stale, or dated in the future by a clock change
-                lock.unlink(missing_ok=True)
-                return
-            time.sleep(0.05)
+        yield
     finally:
         os.close(fd)
+
+
+def _remove_stale_lock(cache: Path) -> None:
+    lock = cache / "ticache.lock"
+    while True:
+        try:
+            age = time.time() - lock.stat().st_mtime
+        except FileNotFoundError:
+            return
+        if not -STALE_LOCK_S < age < STALE_LOCK_S:  # stale, or dated in the future by a clock change
+            lock.unlink(missing_ok=True)
+            return
+        time.sleep(0.05)
+
+
+def clear_stale_cache_lock(cache: Path) -> None:
+    """Remove ``cache/ticache.lock`` once it is ``STALE_LOCK_S`` old: its holder died (SIGKILL, out of
+    memory) while Taichi held it, and Taichi never clears it (every later process would warn and
+    compile everything again). A younger lock is waited for: its holder is alive and quick."""
+    with _cache_guard(cache):
+        _remove_stale_lock(cache)
+
+
+def _end_runtime(cache: Path) -> None:
+    """At exit: end the Taichi runtime, which writes the kernel cache's metadata, under the guard."""
+    with _cache_guard(cache):
+        ti.reset()
 
 
 def init(arch: str | None = None, precision: str | None = None) -> Backend:
@@ -119,18 +136,20 @@ def init(arch: str | None = None, precision: str | None = None) -> Backend:
     real = ti.f64 if precision == "f64" else ti.f32
     cache = cache_dir() / "kernels"
     cache.mkdir(parents=True, exist_ok=True)
-    clear_stale_cache_lock(cache)
-    ti.init(
-        arch=ti_arch,
-        default_fp=real,
-        default_ip=ti.i32,
-        offline_cache=True,
-        offline_cache_file_path=str(cache),
-        offline_cache_max_size_of_files=CACHE_BYTES,
-        advanced_optimization=arch != "cpu",
-        log_level=ti.WARN,
-        random_seed=0,
-    )
+    with _cache_guard(cache):
+        _remove_stale_lock(cache)
+        ti.init(
+            arch=ti_arch,
+            default_fp=real,
+            default_ip=ti.i32,
+            offline_cache=True,
+            offline_cache_file_path=str(cache),
+            offline_cache_max_size_of_files=CACHE_BYTES,
+            advanced_optimization=arch != "cpu",
+            log_level=ti.WARN,
+            random_seed=0,
+        )
+    atexit.register(_end_runtime, cache)
     actual = "cuda" if ti.lang.impl.current_cfg().arch == ti.cuda else "cpu"
     if arch == "cuda" and actual != "cuda":  # Taichi falls back to the CPU silently
         raise BackendUnavailable("--arch cuda: no usable CUDA device here (use --arch auto to fall back to the CPU)")

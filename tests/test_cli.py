@@ -213,9 +213,13 @@ def test_cli_module_entry_point():
 
 # ---------------------------------------------------------------- the kernel cache
 TINY_PROGRAM = """
+import sys
+from pathlib import Path
 import taichi as ti
 from taichi_sph import backend
 backend.init()
+if len(sys.argv) > 1:
+    Path(sys.argv[1]).touch()  # the runtime has started
 x = ti.field(ti.f64, 4)
 @ti.kernel
 def fill(a: ti.f64):
@@ -261,3 +265,33 @@ def test_a_live_cache_lock_is_waited_for_and_a_dead_one_removed(tmp_path):
     assert not lock.exists() and time.perf_counter() - t0 > STALE_LOCK_S - 0.2
 
     clear_stale_cache_lock(tmp_path)  # no lock: returns at once
+
+
+def test_the_runtime_starts_under_the_cache_guard(tmp_path):
+    """A process whose Taichi runtime starts waits while another holds the cache's guard (an flock), so
+    two processes never contend for Taichi's own cache lock (which gives up after 0.2 s, with warnings)."""
+    import fcntl
+
+    cache = tmp_path / "cache"
+    (cache / "kernels").mkdir(parents=True)
+    guard = cache / "kernels" / "ticache.lock.guard"
+    program = tmp_path / "tiny.py"
+    program.write_text(TINY_PROGRAM)
+    fd = os.open(guard, os.O_RDWR | os.O_CREAT, 0o644)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    try:
+        started = tmp_path / "started"
+        proc = subprocess.Popen([sys.executable, str(program), str(started)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env={**os.environ, "TAICHI_SPH_CACHE": str(cache)})
+        deadline = time.time() + 60
+        while not any(Path(f"/proc/{proc.pid}/fd/{n}").resolve() == guard.resolve()
+                      for n in os.listdir(f"/proc/{proc.pid}/fd")):  # the child has reached its guard
+            assert proc.poll() is None and time.time() < deadline, "the child never opened the guard"
+            time.sleep(0.02)
+        time.sleep(1.0)
+        assert proc.poll() is None and not started.exists(), "the runtime started while the guard was held"
+    finally:
+        os.close(fd)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0 and out.split()[-1] == "12.0", err
+    assert "Lock" not in err, err
