@@ -6,7 +6,7 @@ conflicting second request instead of silently re-initialising.
 
 Compiled kernels are cached on disk (:func:`cache_dir`, up to ``CACHE_BYTES``); the runtime starts
 and ends under an flock on the cache (:func:`_cache_guard`), and a lock that a killed process left
-on it is cleared first (:func:`clear_stale_cache_lock`). On the CPU,
+on it is cleared first (:func:`remove_stale_cache_lock`). On the CPU,
 Taichi's own IR optimisations (``advanced_optimization``) are off: LLVM's optimiser does the
 work that matters there, the kernels run as fast either way, and compiling takes about half
 as long (measurements in docs/architecture.md, "Compile time").
@@ -81,7 +81,11 @@ def _cache_guard(cache: Path):
         os.close(fd)
 
 
-def _remove_stale_lock(cache: Path) -> None:
+def remove_stale_cache_lock(cache: Path) -> None:
+    """Remove ``cache/ticache.lock`` once it is ``STALE_LOCK_S`` old: its holder died (SIGKILL, out of
+    memory) while Taichi held it, and Taichi never clears it (every later process would warn and
+    compile everything again). A younger lock is waited for: its holder is alive and quick. Called
+    under :func:`_cache_guard`, so that two starting processes do not remove each other's fresh lock."""
     lock = cache / "ticache.lock"
     while True:
         try:
@@ -92,14 +96,6 @@ def _remove_stale_lock(cache: Path) -> None:
             lock.unlink(missing_ok=True)
             return
         time.sleep(0.05)
-
-
-def clear_stale_cache_lock(cache: Path) -> None:
-    """Remove ``cache/ticache.lock`` once it is ``STALE_LOCK_S`` old: its holder died (SIGKILL, out of
-    memory) while Taichi held it, and Taichi never clears it (every later process would warn and
-    compile everything again). A younger lock is waited for: its holder is alive and quick."""
-    with _cache_guard(cache):
-        _remove_stale_lock(cache)
 
 
 def _end_runtime(cache: Path) -> None:
@@ -137,7 +133,7 @@ def init(arch: str | None = None, precision: str | None = None) -> Backend:
     cache = cache_dir() / "kernels"
     cache.mkdir(parents=True, exist_ok=True)
     with _cache_guard(cache):
-        _remove_stale_lock(cache)
+        remove_stale_cache_lock(cache)
         ti.init(
             arch=ti_arch,
             default_fp=real,

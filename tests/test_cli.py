@@ -250,21 +250,21 @@ def test_a_lock_left_by_a_killed_process_does_not_disable_the_kernel_cache(tmp_p
 def test_a_live_cache_lock_is_waited_for_and_a_dead_one_removed(tmp_path):
     import threading
 
-    from taichi_sph.backend import STALE_LOCK_S, clear_stale_cache_lock
+    from taichi_sph.backend import STALE_LOCK_S, remove_stale_cache_lock
 
     lock = tmp_path / "ticache.lock"
     lock.touch()
     threading.Timer(0.3, lock.unlink).start()  # a live holder releases its lock
     t0 = time.perf_counter()
-    clear_stale_cache_lock(tmp_path)
+    remove_stale_cache_lock(tmp_path)
     assert 0.25 < time.perf_counter() - t0 < STALE_LOCK_S
 
     lock.touch()  # nobody releases this one
     t0 = time.perf_counter()
-    clear_stale_cache_lock(tmp_path)
+    remove_stale_cache_lock(tmp_path)
     assert not lock.exists() and time.perf_counter() - t0 > STALE_LOCK_S - 0.2
 
-    clear_stale_cache_lock(tmp_path)  # no lock: returns at once
+    remove_stale_cache_lock(tmp_path)  # no lock: returns at once
 
 
 def test_the_runtime_starts_under_the_cache_guard(tmp_path):
