@@ -99,6 +99,21 @@ class SPHHydro:
         self.pairs = NeighbourList(self.p.x, self.p.h, self.support, list_slots(self.dim, self.support, self.eta),
                                    LIST_SKIN)
 
+    # ---------------------------------------------------------------- pairs
+    @ti.func
+    def _each_pair(self, i, work: ti.template(), acc: ti.template(), grid_fallback: ti.template(),
+                   symmetric: ti.template()):
+        """Call ``work(i, j, dx, acc)`` for particle i's listed neighbours; with ``grid_fallback`` (some
+        list overflowed its slots) a particle the list does not hold is gathered from the grid instead,
+        with the grid's ``symmetric`` reach (every j with r_ij < H_j too) or only j within H_i."""
+        if ti.static(grid_fallback):
+            if self.pairs.holds(i, self.p.h[i]):
+                self.pairs.for_each(i, self.grid, work, acc)
+            else:
+                self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], work, acc, symmetric)
+        else:
+            self.pairs.for_each(i, self.grid, work, acc)
+
     # ---------------------------------------------------------------- density
     @ti.func
     def _density_work(self, i, j, dx, acc: ti.template()):
@@ -133,14 +148,7 @@ class SPHHydro:
                 self.h_hi[i] = NO_BOUND
             if self.p.h_done[i] == 0:
                 acc = ti.Vector([0.0] * 7)
-                if ti.static(grid_fallback):  # some lists overflowed: those particles from the grid
-                    if self.pairs.holds(i, self.p.h[i]):
-                        self.pairs.for_each(i, self.grid, self._density_work, acc)
-                    else:
-                        self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._density_work,
-                                                     acc, False)
-                else:
-                    self.pairs.for_each(i, self.grid, self._density_work, acc)
+                self._each_pair(i, self._density_work, acc, grid_fallback, False)
                 hi = self.p.h[i]
                 rho = acc[0]
                 rho_h = self.p.m[i] * (self.eta / hi) ** d
@@ -346,14 +354,7 @@ class SPHHydro:
             if go:
                 acc = ti.Vector([0.0] * (self.dim + 1))
                 vsig = ti.Vector([0], self.bits)  # passed with acc, not assigned: a Taichi assignment copies
-                if ti.static(grid_fallback):  # some lists overflowed: those particles from the grid
-                    if self.pairs.holds(i, self.p.h[i]):
-                        self.pairs.for_each(i, self.grid, self._force_work, (acc, vsig))
-                    else:
-                        self.grid.for_each_neighbour(i, self.p.x[i], self.support * self.p.h[i], self._force_work,
-                                                     (acc, vsig))
-                else:
-                    self.pairs.for_each(i, self.grid, self._force_work, (acc, vsig))
+                self._each_pair(i, self._force_work, (acc, vsig), grid_fallback, True)
                 for k in ti.static(range(self.dim)):
                     self.p.a[i][k] = acc[k]
                 self.p.dudt[i] = acc[self.dim]
