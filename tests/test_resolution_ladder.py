@@ -108,3 +108,31 @@ def test_a_tiny_real_ladder(tmp_path):
     _, _, _, rows, points, t = ladder.report(tmp_path)
     assert t == pytest.approx(0.1) and rows[0]["n_particles"] == 200 and rows[0]["t_h"] == pytest.approx(0.1)
     assert points[0]["realisations"] == 1 and points[0]["angular_momentum_LEM_mean"] is not None
+
+
+def test_include_adds_the_rows_of_an_earlier_table(tmp_path):
+    out, source = constructed_ladder(tmp_path)
+    ladder.reuse_runs([3008], [0, 1, 2], {}, out, [source])
+    runs_csv = ladder.report(out)[0]  # at 12 h
+    earlier = tmp_path / "earlier.csv"
+    earlier.write_text(runs_csv.read_text())
+    # a new folder with only a N = 30000 run: the earlier rows give the lower levels
+    new = tmp_path / "new"
+    write_run(new / "n=30000" / "runs" / "seed=0", resolved(30000, 0), {12.0: (1.72, 1.5, 0.0, 1.31)})
+    _, _, _, rows, points, t = ladder.report(new, include=[earlier])
+    assert t == 12.0 and [p["n"] for p in points] == [3008, 10000, 30000]
+    assert [p["realisations"] for p in points] == [3, 2, 1]
+    assert points[1]["disk_mass_lunar_mean"] == pytest.approx(1.7)
+    assert points[2]["disk_mass_lunar_change"] == pytest.approx(0.02)
+    assert points[2]["disk_mass_lunar_within"] == "yes"  # within the 10k level's half-range, 0.05
+    assert rows[0]["source"].endswith("mass_ratio=0.14") and rows[-1]["source"] == ""
+    # a run under the folder replaces the included row of the same N and seed
+    write_run(new / "n=10000" / "runs" / "seed=0", resolved(10000, 0), {12.0: (2.65, 2.45, 0.0, 1.45)})
+    _, _, _, rows, points, _ = ladder.report(new, include=[earlier])
+    assert len(rows) == 6 and points[1]["disk_mass_lunar_mean"] == pytest.approx(2.2)
+    # an earlier table made at another time is refused, with the time to give
+    with pytest.raises(ValueError, match="give --at 12"):
+        ladder.report(new, at=24.0, include=[earlier])
+    assert ladder.main(["--out", str(new), "--plot-only", "--include", str(earlier)]) == 0
+    assert ladder.main(["--out", str(new), "--plot-only", "--include", str(tmp_path / "none.csv")]) == 2
+    assert ladder.main(["--out", str(tmp_path / "empty"), "--plot-only", "--include", str(earlier)]) == 0

@@ -368,11 +368,9 @@ def _run_key(row: dict) -> tuple:
     return row["series"], row["numerics"], row["seed"], round(row["mass_ratio"], 9), row["n_particles"], t
 
 
-def included_rows(path, bulk_iron: float = 0.3, selection: dict | None = None) -> list[dict]:
-    """The per-run rows of an earlier report's ``*_study.csv`` (runs whose folders are no longer at
-    hand), restricted to ``selection``; ``source`` names the file. The regime columns are worked out
-    again from the measures."""
-    path = Path(path)
+def read_included(path: Path, columns) -> list[dict]:
+    """The records of a table given to ``--include``; ValueError (naming the file) if it cannot be
+    read, is empty or lacks one of ``columns``."""
     try:
         with open(path, newline="") as f:
             records = list(csv.DictReader(f))
@@ -380,9 +378,18 @@ def included_rows(path, bulk_iron: float = 0.3, selection: dict | None = None) -
         raise ValueError(f"--include {path}: {exc.strerror}") from None
     if not records:
         raise ValueError(f"--include {path}: no runs in it")
-    missing = [c for c in ("series", "numerics", "seed", "mass_ratio", "status") if c not in records[0]]
+    missing = [c for c in columns if c not in records[0]]
     if missing:
-        raise ValueError(f"--include {path}: not a study table of this tool (no column {', '.join(missing)})")
+        raise ValueError(f"--include {path}: not a table of this tool (no column {', '.join(missing)})")
+    return records
+
+
+def included_rows(path, bulk_iron: float = 0.3, selection: dict | None = None) -> list[dict]:
+    """The per-run rows of an earlier report's ``*_study.csv`` (runs whose folders are no longer at
+    hand), restricted to ``selection``; ``source`` names the file. The regime columns are worked out
+    again from the measures."""
+    path = Path(path)
+    records = read_included(path, ("series", "numerics", "seed", "mass_ratio", "status"))
     rows = []
     for r in records:
         n = _float(r.get("n_particles"))

@@ -4,6 +4,7 @@
     python tools/resolution_ladder.py --out sweeps/ladder --n 10000 --seeds 0 --set t_end=12h --workers 1
     python tools/resolution_ladder.py --out sweeps/ladder --reuse sweeps/mass_ratio --n 3008 --seeds 0,1,2
     python tools/resolution_ladder.py --out sweeps/ladder --plot-only --at 12      # compare at t = 12 h
+    python tools/resolution_ladder.py --out sweeps/ladder --plot-only --include OLD/resolution_ladder.csv
 
 Each N is one :func:`taichi_sph.sweep.run_sweep` over ``seed`` (the particle placement of both
 planets) in ``DIR/n=<N>/`` (resumable: re-run the same command). The impact is the scene's default,
@@ -11,7 +12,9 @@ with ``b=0.7`` written out, so that a run of the mass-ratio study (``tools/mass_
 series ``b=0.7``, modern numerics, ratio 0.14) has exactly the same parameters: ``--reuse DIR``
 links every completed run under DIR whose ``summary.json`` parameters equal a ladder point's into
 ``DIR/n=<N>/runs/`` instead of running it again (the simulated time ``t_end`` may differ: the
-comparison is made at one time that every run reached).
+comparison is made at one time that every run reached). ``--include CSV`` adds the rows of an
+earlier report's ``resolution_ladder.csv`` (runs whose folders are no longer at hand), compared at
+the same time; a run under DIR replaces an included row of the same N and seed.
 
 The comparison is made at one simulated time, ``--at`` hours (default: the latest time every run
 reached), read from each run's ``impact_history`` (the outcome measures at every snapshot), so a
@@ -168,6 +171,22 @@ def collect(out) -> list[dict]:
     return runs
 
 
+def included_rows(path) -> list[dict]:
+    """The rows of an earlier report's ``resolution_ladder.csv`` (each measured at its ``t_h``);
+    ``source`` names the file for rows that had none."""
+    study = _study()
+    path = Path(path)
+    records = study.read_included(path, RUN_COLUMNS)
+    rows = []
+    for r in records:
+        n_particles = study._float(r["n_particles"])
+        rows.append({**r, "n": int(float(r["n"])), "seed": int(float(r["seed"])),
+                     "n_particles": None if n_particles is None else int(n_particles),
+                     "t_h": study._float(r["t_h"]), "t_end_h": study._float(r["t_end_h"]),
+                     **{k: study._float(r[k]) for k in METRICS}, "source": r["source"] or path.name})
+    return rows
+
+
 def common_time(runs) -> float | None:
     """The latest snapshot time every completed run reached (hours)."""
     ends = [float(r["summary"]["impact_history"][-1]["time"]) for r in runs
@@ -312,13 +331,28 @@ def markdown(points, t) -> str:
     return "\n".join(lines) + "\n"
 
 
-def report(out, at: float | None = None, title: str = ""):
-    """The ladder's tables and figure from the sweeps under ``out``; returns (runs csv, points csv,
-    png, rows, points, the comparison time)."""
+def report(out, at: float | None = None, title: str = "", include=()):
+    """The ladder's tables and figure from the sweeps under ``out`` and the rows of the earlier tables
+    ``include`` (:func:`included_rows`); returns (runs csv, points csv, png, rows, points, the
+    comparison time)."""
     out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     runs = collect(out)
+    earlier = {path: included_rows(path) for path in include}
     t = at if at is not None else common_time(runs)
+    if t is None and earlier:  # nothing here has reached a time yet: the earlier tables' own
+        t = min((r["t_h"] for rows in earlier.values() for r in rows if r["t_h"] is not None), default=None)
     rows = run_table(runs, t)
+    have = {(r["n"], r["seed"]) for r in rows}
+    for path, extra in earlier.items():
+        for r in extra:
+            if r["t_h"] is not None and t is not None and abs(r["t_h"] - t) > 1e-6:
+                raise ValueError(f"--include {path}: its runs were compared at t = {r['t_h']:g} h, not at "
+                                 f"t = {t:g} h (give --at {r['t_h']:g})")
+        extra = [r for r in extra if (r["n"], r["seed"]) not in have]
+        have |= {(r["n"], r["seed"]) for r in extra}
+        rows += extra
+    rows.sort(key=lambda r: (r["n"], r["seed"]))
     points = point_table(rows)
     runs_csv = _study().write_csv(rows, out / "resolution_ladder.csv", RUN_COLUMNS)
     points_csv = _study().write_csv(points, out / "resolution_ladder_points.csv", point_columns())
@@ -339,6 +373,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("sweeps/ladder"), help="ladder folder")
     ap.add_argument("--reuse", type=Path, action="append", default=[], metavar="DIR",
                     help="link completed runs under DIR with the same parameters instead of running them")
+    ap.add_argument("--include", type=Path, action="append", default=[], metavar="CSV",
+                    help="rows of an earlier report's resolution_ladder.csv (compared at the same time)")
     ap.add_argument("--at", type=float, default=None,
                     help="compare at this simulated time (hours; default: the latest every run reached)")
     ap.add_argument("--scheduler", default=None)
@@ -365,10 +401,14 @@ def main(argv=None) -> int:
         rc = 0 if all(r.ok for r in results) and len(results) == len(ns) else 3
     elif args.reuse:
         reuse_runs(ns, seeds, sets, args.out, args.reuse)
-    if not collect(args.out):
+    if not collect(args.out) and not args.include:
         print(f"resolution_ladder: error: no ladder sweeps (n=*/sweep.json) under {args.out}", file=sys.stderr)
         return 2
-    runs_csv, points_csv, png, rows, points, t = report(args.out, args.at)
+    try:
+        runs_csv, points_csv, png, rows, points, t = report(args.out, args.at, include=args.include)
+    except ValueError as exc:
+        print(f"resolution_ladder: error: {exc}", file=sys.stderr)
+        return 2
     print(f"resolution ladder at t = {t} h: {runs_csv}, {points_csv}, {png}")
     for key in METRICS:
         n, why = stops_moving(points, key)
