@@ -17,12 +17,15 @@ f64 need two):
   with WoMa from pip), broken into neighbour grid / neighbour list / density / EOS / forces /
   gravity / the rest (integrator kicks and drifts, time step, host syncs), beside
   SWIFT's recorded 0.44 s per all-active step on the same file and machine class;
+* ``bins``: sub-steps of individual time steps on the same IC: each sub-step's wall, its active
+  particles and those beside them, and the pair kicks' pass (the near pairs' impulses) over the
+  force pass's neighbour lists against the grid walk it replaced, timed on the same state;
 * ``--race``: the whole run SWIFT timed, ``taichi-sph run ic_file --set ic=FILE --set
   t_end=4000s`` with global and with individual time steps (``--timesteps``), each in a fresh
   process: wall, steps, particle updates, updates/s, energy and angular-momentum drift, beside
   SWIFT's recorded figures for the same file (192 s wall, 661 steps, 10.16 M updates, 2 threads).
 
-Usage: ``python tools/bench.py [--parts gravity hydro impact step] [--ic FILE] [--quick]``, or
+Usage: ``python tools/bench.py [--parts gravity hydro impact step bins] [--ic FILE] [--quick]``, or
 ``python tools/bench.py --race --ic FILE [--timesteps global individual]``.
 Timings are best-of-repeats after a warm-up (compilation excluded). The machines
 are shared: run it twice and compare.
@@ -175,6 +178,29 @@ def part_step(ic, steps):
     return [row]
 
 
+def part_bins(ic, steps):
+    """Sub-steps of ``timestep=individual`` on an IC file: wall, active and beside particles, and the pair
+    kicks' pass from the neighbour lists against the grid walk (LeapfrogBins._pair_kicks both ways)."""
+    import taichi_sph as ts
+
+    sim = ts.Simulation.from_scene("ic_file", ic=str(ic), timestep="individual", progress=False)
+    _warm(sim)
+    integ, n, hyd = sim.integrator, sim.system.n, sim.system.hydro
+    rows = []
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        integ.step(math.inf)
+        _sync()
+        wall = time.perf_counter() - t0
+        tick = integ.tick
+        t_grid = _best(lambda: integ._pair_kicks(n, tick, False, False), 3)
+        t_list = _best(lambda: integ._pair_kicks(n, tick, True, hyd.grid_fallback), 3)
+        rows.append({"N": n, "substep_s": wall, "active": int(sim.system.p.get("active").sum()),
+                     "beside": int(integ._beside.to_numpy()[:n].sum()), "pair_kicks_list_s": t_list,
+                     "pair_kicks_grid_s": t_grid, "list_vs_grid": t_grid / t_list})
+    return rows
+
+
 def _child(part, precision, sizes, steps, ic):
     from taichi_sph import backend
 
@@ -184,8 +210,8 @@ def _child(part, precision, sizes, steps, ic):
         from bench_gravity import bench_gravity
 
         return bench_gravity(n_list=sizes, repeats=2)
-    if part == "step":
-        return part_step(ic, steps)
+    if part in ("step", "bins"):
+        return {"step": part_step, "bins": part_bins}[part](ic, steps)
     return {"hydro": part_hydro, "impact": part_impact}[part](sizes, steps)
 
 
@@ -237,7 +263,7 @@ def _print_table(title, rows):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--parts", nargs="+", default=["gravity", "hydro", "impact", "step"],
-                    choices=("gravity", "hydro", "impact", "step"))
+                    choices=("gravity", "hydro", "impact", "step", "bins"))
     ap.add_argument("--ic", type=Path, default=None, help="IC file of the 'step' part (e.g. the 31,740-particle one)")
     ap.add_argument("--quick", action="store_true", help="small sizes (a smoke test of the tool)")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
@@ -260,10 +286,10 @@ def main(argv=None):
         return 0
     sizes = {"hydro": [12, 20] if args.quick else [24, 40],
              "gravity": [1024, 2048] if args.quick else [4096, 32768, 131072],
-             "impact": [600, 1500] if args.quick else [1500, 3008], "step": [0]}
+             "impact": [600, 1500] if args.quick else [1500, 3008], "step": [0], "bins": [0]}
     for part in args.parts:
-        if part == "step" and not args.ic:
-            print("\nstep: skipped (give --ic FILE; make the benchmark IC with "
+        if part in ("step", "bins") and not args.ic:
+            print(f"\n{part}: skipped (give --ic FILE; make the benchmark IC with "
                   "`python ../shared/tools/make_impact_ic.py 30000 ic.hdf5`, WoMa from pip)")
             continue
         for prec in (["f64", "f32"] if part == "gravity" else ["f64"]):

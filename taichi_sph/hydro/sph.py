@@ -101,7 +101,7 @@ class SPHHydro:
 
     # ---------------------------------------------------------------- pairs
     @ti.func
-    def _each_pair(self, i, work: ti.template(), acc: ti.template(), grid_fallback: ti.template(),
+    def each_pair(self, i, work: ti.template(), acc: ti.template(), grid_fallback: ti.template(),
                    symmetric: ti.template()):
         """Call ``work(i, j, dx, acc)`` for particle i's listed neighbours; with ``grid_fallback`` (some
         list overflowed its slots) a particle the list does not hold is gathered from the grid instead,
@@ -148,7 +148,7 @@ class SPHHydro:
                 self.h_hi[i] = NO_BOUND
             if self.p.h_done[i] == 0:
                 acc = ti.Vector([0.0] * 7)
-                self._each_pair(i, self._density_work, acc, grid_fallback, False)
+                self.each_pair(i, self._density_work, acc, grid_fallback, False)
                 hi = self.p.h[i]
                 rho = acc[0]
                 rho_h = self.p.m[i] * (self.eta / hi) ** d
@@ -213,6 +213,13 @@ class SPHHydro:
         """Rebin the particles by position and kernel support."""
         self.grid.rebuild(self.p.x, n, self.p.h, self.support)
 
+    def list_pairs(self, n: int) -> None:
+        """Rebin the particles and list the neighbours of those to be solved (all, or with individual time
+        steps the active ones) at the current x and h."""
+        self._reset_done(n)
+        self.build_grid(n)
+        self.list_neighbours(n)
+
     def list_neighbours(self, n: int) -> None:
         """List the neighbours of the particles to be solved, from the grid as it is (:class:`NeighbourList`)."""
         self.overflowed = self.pairs.build(self.grid, n, self.unsolved)
@@ -228,9 +235,7 @@ class SPHHydro:
         neighbour list. A particle whose h leaves the list's skin is listed again before the next pass;
         if any was, or the grid was rebuilt for a grown h, all are listed again at the end, so that the
         forces have every pair."""
-        self._reset_done(n)
-        self.build_grid(n)
-        self.list_neighbours(n)
+        self.list_pairs(n)
         relist = False
         for it in range(self.max_iter):
             left = self._density_iteration(n, it, self.grid_fallback)
@@ -354,7 +359,7 @@ class SPHHydro:
             if go:
                 acc = ti.Vector([0.0] * (self.dim + 1))
                 vsig = ti.Vector([0], self.bits)  # passed with acc, not assigned: a Taichi assignment copies
-                self._each_pair(i, self._force_work, (acc, vsig), grid_fallback, True)
+                self.each_pair(i, self._force_work, (acc, vsig), grid_fallback, True)
                 for k in ti.static(range(self.dim)):
                     self.p.a[i][k] = acc[k]
                 self.p.dudt[i] = acc[self.dim]

@@ -158,6 +158,33 @@ class LeapfrogBins(Leapfrog):
                 self.p.tick_end[i] = tick + (1 << (K_MAX - self.p.time_bin[i]))
 
     @ti.func
+    def _pair_terms(self, i, j, dx, r2, acc: ti.template(), weight):
+        """The pair (i, j)'s terms of i, ``[dv/dt (d), du/dt]`` (hydro and the near part of gravity, for r2 > 0
+        in the support), and ``weight`` times the near gravity added to its sum in ``acc`` (see _pair_kick_work)."""
+        d = ti.static(self.system.dim)
+        f = self.system.hydro.pair_force(i, j, dx, r2)
+        if ti.static(self.gravity):
+            r = ti.sqrt(ti.cast(r2, ti.f64))
+            hi = ti.cast(self.p.h[i], ti.f64)
+            hj = ti.cast(self.p.h[j], ti.f64)
+            g, _ = self.system.gravity.softening.pair(r, 1.0 / r, 2.0 / (hi + hj), ti.f64)
+            q = r / (self.system.hydro.support * ti.max(hi, hj))  # the near share tapers to 0 at the support
+            w = -self.system.gravity.G * ti.cast(self.p.m[j], ti.f64) * g * (1.0 - q * q * (3.0 - 2.0 * q))
+            for k in ti.static(range(d)):
+                f[k] += w * dx[k]
+                acc[2 * d + 2 + k] += weight * w * dx[k]
+        return f
+
+    @ti.func
+    def _add_pair_kick(self, f, wc, wo, acc: ti.template()):
+        d = ti.static(self.system.dim)
+        for k in ti.static(range(d)):
+            acc[k] += wc * f[k]
+            acc[d + 1 + k] += wo * f[k]
+        acc[d] += wc * f[d]
+        acc[2 * d + 1] += wo * f[d]
+
+    @ti.func
     def _pair_kick_work(self, i, j, dx, acc: ti.template()):
         """Pair (i, j)'s kick of i in ticks, acc = [closing dv (d), du, opening dv (d), du, near gravity (d),
         tick]: the pairs within the hydro support, gravity's included (see _apply_kicks). A pair with no
@@ -170,17 +197,7 @@ class LeapfrogBins(Leapfrog):
                       - ti.min(self.p.tick_end[i], self.p.tick_end[j]))
         r2 = dx.dot(dx)
         if (event or excess > 0) and r2 > 0.0 and self.system.hydro.in_support(i, j, r2):
-            f = self.system.hydro.pair_force(i, j, dx, r2)
-            if ti.static(self.gravity):
-                r = ti.sqrt(ti.cast(r2, ti.f64))
-                hi = ti.cast(self.p.h[i], ti.f64)
-                hj = ti.cast(self.p.h[j], ti.f64)
-                g, _ = self.system.gravity.softening.pair(r, 1.0 / r, 2.0 / (hi + hj), ti.f64)
-                q = r / (self.system.hydro.support * ti.max(hi, hj))  # the near share tapers to 0 at the support
-                w = -self.system.gravity.G * ti.cast(self.p.m[j], ti.f64) * g * (1.0 - q * q * (3.0 - 2.0 * q))
-                for k in ti.static(range(d)):
-                    f[k] += w * dx[k]
-                    acc[2 * d + 2 + k] += w * dx[k]
+            f = self._pair_terms(i, j, dx, r2, acc, 1.0)
             tick = ti.cast(acc[3 * d + 2], ti.i32)
             wc = ti.f64(0.0)
             wo = ti.f64(0.0)
@@ -188,22 +205,43 @@ class LeapfrogBins(Leapfrog):
                 wc = 0.5 * ti.cast(tick - ti.max(self.p.tick_start[i], self.p.tick_start[j]), ti.f64)
                 wo = 0.5 * ti.cast(ti.min(self.p.tick_end[i], self.p.tick_end[j]) - tick, ti.f64)
             wc -= 0.5 * ti.cast(excess, ti.f64)
-            for k in ti.static(range(d)):
-                acc[k] += wc * f[k]
-                acc[d + 1 + k] += wo * f[k]
-            acc[d] += wc * f[d]
-            acc[2 * d + 1] += wo * f[d]
+            self._add_pair_kick(f, wc, wo, acc)
+
+    @ti.func
+    def _active_pair_kick_work(self, i, j, dx, acc: ti.template()):
+        """:meth:`_pair_kick_work` for an active i (every pair has an event, none an excess), branch-free
+        for its listed neighbours: every pair's terms are formed and those of j = i or beyond the
+        support weighted by 0, so the loop vectorises."""
+        d = ti.static(self.system.dim)
+        r2 = dx.dot(dx)
+        keep = (r2 > 0.0) & self.system.hydro.in_support(i, j, r2)
+        w = ti.select(keep, 1.0, 0.0)
+        f = self._pair_terms(i, j, dx, ti.select(keep, r2, 1.0), acc, w)
+        tick = ti.cast(acc[3 * d + 2], ti.i32)
+        wc = w * 0.5 * ti.cast(tick - ti.max(self.p.tick_start[i], self.p.tick_start[j]), ti.f64)
+        wo = w * 0.5 * ti.cast(ti.min(self.p.tick_end[i], self.p.tick_end[j]) - tick, ti.f64)
+        self._add_pair_kick(f, wc, wo, acc)
 
     @ti.kernel
-    def _pair_kicks(self, n: ti.i32, tick: ti.i32):
-        """Sum the pair kicks of every particle with an event now (active, or beside one)."""
+    def _pair_kicks(self, n: ti.i32, tick: ti.i32, listed: ti.template(), grid_fallback: ti.template()):
+        """Sum the pair kicks of every particle with an event now (active, or beside one). ``listed``: the
+        active particles' pairs are read from their neighbour lists (built at the current x and h;
+        ``grid_fallback`` as the forces'), the others' from the grid; without, all from the grid (the
+        previous kernel, kept as tools/bench.py's baseline)."""
         d = ti.static(self.system.dim)
         for i in range(n):
             if self.p.active[i] or self._beside[i]:
                 acc = ti.Vector([0.0] * (3 * d + 3))
                 acc[3 * d + 2] = ti.cast(tick, ti.f64)
-                self.system.grid.for_each_neighbour(i, self.p.x[i], self.system.hydro.support * self.p.h[i],
-                                                    self._pair_kick_work, acc)
+                if ti.static(listed):
+                    if self.p.active[i]:
+                        self.system.hydro.each_pair(i, self._active_pair_kick_work, acc, grid_fallback, True)
+                    else:
+                        self.system.grid.for_each_neighbour(i, self.p.x[i], self.system.hydro.support * self.p.h[i],
+                                                            self._pair_kick_work, acc)
+                else:
+                    self.system.grid.for_each_neighbour(i, self.p.x[i], self.system.hydro.support * self.p.h[i],
+                                                        self._pair_kick_work, acc)
                 for k in ti.static(range(3 * d + 2)):
                     self._pair_sums[i][k] = acc[k]
 
@@ -253,7 +291,9 @@ class LeapfrogBins(Leapfrog):
                         self.p.du_owed[i] += k[d] * close_dt + k[2 * d + 1] * open_dt
 
     def _kick_pairs(self, n: int, tick: int, close_dt: float, open_dt: float) -> None:
-        self._pair_kicks(n, tick)
+        """Pair and classic kicks (see :meth:`_apply_kicks`), the active particles' pairs read from their
+        neighbour lists (the forces', or at a block's start listed anew)."""
+        self._pair_kicks(n, tick, True, self.system.hydro.grid_fallback)
         self._apply_kicks(n, tick, close_dt, open_dt)
 
     @ti.kernel
@@ -317,8 +357,8 @@ class LeapfrogBins(Leapfrog):
         self.block = block
         self.block_to_output = block == dt_max  # its end is the caller's time limit (an output)
         n = self.system.n
-        self.system.hydro.build_grid(n)  # the limiter's neighbours at the current positions and h
-        self._own_bins(n, block, 0, 1)
+        self._own_bins(n, block, 0, 1)  # every particle active
+        self.system.hydro.list_pairs(n)  # the limiter's and the pair kicks' neighbours at the current x and h
         self._limit(n, 0)
         self._set_ends(n, 0)
         self._kick_pairs(n, 0, 0.0, block / 2.0 ** K_MAX)  # opening kicks only
