@@ -125,15 +125,15 @@ class LeapfrogBins(Leapfrog):
                     ti.atomic_min(self.p.tick_end[j], ti.cast(acc[2], ti.i32))
 
     @ti.kernel
-    def _limit(self, n: ti.i32, tick: ti.i32):
-        """Final bins of the active particles (limiter) and wake-ups of their inactive neighbours."""
+    def _limit(self, n: ti.i32, tick: ti.i32, grid_fallback: ti.template()):
+        """Final bins of the active particles (limiter) and wake-ups of their inactive neighbours (from the
+        active particles' neighbour lists)."""
         for i in range(n):
             if self.p.active[i]:
                 k = self.p.bin_new[i]
                 wake_at = tick + (1 << (K_MAX - k))  # the end of i's new step (before the limiter)
                 acc = ti.Vector([0, k, wake_at], ti.i64)
-                self.system.grid.for_each_neighbour(i, self.p.x[i], self.system.hydro.support * self.p.h[i],
-                                                    self._limit_work, acc)
+                self.system.hydro.each_pair(i, self._limit_work, acc, grid_fallback, True)
                 self.p.time_bin[i] = ti.min(ti.max(k, ti.cast(acc[0], ti.i32) - self.limiter_bins), K_MAX)
 
     @ti.func
@@ -359,7 +359,7 @@ class LeapfrogBins(Leapfrog):
         n = self.system.n
         self._own_bins(n, block, 0, 1)  # every particle active
         self.system.hydro.list_pairs(n)  # the limiter's and the pair kicks' neighbours at the current x and h
-        self._limit(n, 0)
+        self._limit(n, 0, self.system.hydro.grid_fallback)
         self._set_ends(n, 0)
         self._kick_pairs(n, 0, 0.0, block / 2.0 ** K_MAX)  # opening kicks only
 
@@ -387,7 +387,7 @@ class LeapfrogBins(Leapfrog):
         else:
             self.tick = nxt
             self._own_bins(n, self.block, nxt, 0)
-            self._limit(n, nxt)
+            self._limit(n, nxt, self.system.hydro.grid_fallback)
             self._mark_woken(n)
             self._set_ends(n, nxt)
             self._kick_pairs(n, nxt, tick_dt, tick_dt)
