@@ -78,13 +78,14 @@ class HashGrid:
         self._no_h = None  # stands in for h when every particle goes to level 0
 
     # ------------------------------------------------------------------ build
-    def build(self, x, n, cells, h=None, scale=1.0, supports_per_cell=1.0):
+    def build(self, x, n, cells, h=None, scale=1.0, supports_per_cell=1.0, headroom=1.0):
         """Bin the first ``n`` positions of ``x``.
 
         ``cells``: the cell size, or one per level (increasing). With ``h``, particle i
-        goes to the first level k whose ``supports_per_cell * cells[k]`` is at least its
-        support ``scale * h_i`` (the last level takes the rest); without, every particle
-        goes to level 0. ``supports_per_cell`` > 1: cells smaller than the supports they hold.
+        goes to the first level k whose ``supports_per_cell * cells[k]`` is at least
+        ``headroom`` times its support ``scale * h_i`` (the last level takes the rest), so
+        its h may grow by that factor before the grid stops holding it; without, every
+        particle goes to level 0. ``supports_per_cell`` > 1: cells smaller than the supports they hold.
         """
         cells = [float(c) for c in np.atleast_1d(cells)]
         if len(cells) != self.levels:
@@ -112,7 +113,7 @@ class HashGrid:
             ncell.append(row_n)
         self.cells = cells
         reach = np.array(cells, dtype=np.float64) * supports_per_cell  # no support in level k exceeds this
-        upper = reach / scale
+        upper = reach / (scale * headroom)
         upper[-1] = 1e300
         reals = np.column_stack([np.array(sizes, dtype=np.float64), upper, reach]).astype(self.np_real)
         self._set_levels(reals, np.array(ncell, dtype=np.int32))
@@ -360,7 +361,8 @@ class NeighbourSearch(HashGrid):
         self.scale = 1.0
 
     def rebuild(self, x, n, h, scale, margin=1.05):
-        """Bin by support radius H = scale * h (``h`` a field); ``margin`` leaves room for h to grow."""
+        """Bin by support radius H = scale * h (``h`` a field); ``margin`` leaves room for every h to grow
+        (each particle's level holds supports ``margin`` times its own)."""
         H = scale * h.to_numpy()[:n].astype(np.float64)
         periodic = [b for b in self.box_lengths if b > 0]
         half_box = 0.5 * min(periodic) if periodic else math.inf
@@ -369,7 +371,7 @@ class NeighbourSearch(HashGrid):
         top = min(top * margin, half_box) if top <= half_box else top * margin  # too large: build() says so
         supports = [min(c0 * 2**k, top) for k in range(self.levels - 1)] + [max(top, c0)]
         self.scale = scale
-        self.build(x, n, [c / self.SUPPORTS_PER_CELL for c in supports], h, scale, self.SUPPORTS_PER_CELL)
+        self.build(x, n, [c / self.SUPPORTS_PER_CELL for c in supports], h, scale, self.SUPPORTS_PER_CELL, margin)
 
     def covers(self, h_max_per_level) -> bool:
         """Whether the grid still holds for smoothing lengths that grew after :meth:`rebuild`
