@@ -233,12 +233,11 @@ class LeapfrogBins(Leapfrog):
             if self.p.active[i] or self._beside[i]:
                 acc = ti.Vector([0.0] * (3 * d + 3))
                 acc[3 * d + 2] = ti.cast(tick, ti.f64)
+                from_list = 0
                 if ti.static(listed):
-                    if self.p.active[i]:
-                        self.system.hydro.each_pair(i, self._active_pair_kick_work, acc, grid_fallback, True)
-                    else:
-                        self.system.grid.for_each_neighbour(i, self.p.x[i], self.system.hydro.support * self.p.h[i],
-                                                            self._pair_kick_work, acc)
+                    from_list = self.p.active[i]
+                if from_list:
+                    self.system.hydro.each_pair(i, self._active_pair_kick_work, acc, grid_fallback, True)
                 else:
                     self.system.grid.for_each_neighbour(i, self.p.x[i], self.system.hydro.support * self.p.h[i],
                                                         self._pair_kick_work, acc)
