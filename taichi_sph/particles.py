@@ -88,6 +88,7 @@ class ParticleStore:
         self.capacity = int(capacity)
         self.dim = dim
         self.n = 0
+        self.writes = 0  # host writes and permutations so far (a cache of derived values checks it)
         self.real = backend.current().real
         self.np_real = backend.current().numpy_real
         self.fields: dict[str, ti.Field] = {}
@@ -171,6 +172,7 @@ class ParticleStore:
             if values.shape[0] != rows:
                 raise ValueError(f"particle field {name!r} has {values.shape[0]} rows, expected {rows}")
             checked[name] = values.reshape((rows, *shape[1:])).astype(dtype, copy=False)
+        self.writes += 1
         for group, cols, kernel in self._transfer_kernels(False, tuple(checked)):
             reals, ints = (np.zeros((rows, max(c, 1)), dtype) for c, dtype in zip(cols, (self.np_real, np.int32)))
             for name, integer, off, ncomp in group:
@@ -246,6 +248,7 @@ class ParticleStore:
         if self._permute is None or self._permute[0] != names:
             groups = [names[s:s + PERMUTE_GROUP] for s in range(0, len(names), PERMUTE_GROUP)]
             self._permute = (names, [self._permute_kernel([self.fields[k] for k in g]) for g in groups])
+        self.writes += 1
         for kernel in self._permute[1]:
             kernel(order, n)
 

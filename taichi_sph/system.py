@@ -60,6 +60,8 @@ class System:
         self.dt_min_field = ti.field(self.p.real, ())
         self.bad_field = ti.field(ti.i64, ())
         self.rate_evaluations = 0
+        self._rates_done = 0  # rates() calls (never restored: see potential())
+        self._potential_key = None  # (rates() call, store writes) when rates() last computed pot
         self._active_list = None  # indices of the active particles (individual time steps, gravity)
         self._n_active = ti.field(ti.i32, ())
 
@@ -106,28 +108,35 @@ class System:
         return self.p.n
 
     # ------------------------------------------------------------------ rates
-    def rates(self) -> None:
+    def rates(self, potential: bool = False) -> None:
         """Accelerations (and du/dt) at the current state: of every particle, or, when the store
-        has an ``active`` field (individual time steps), of the active ones (the others keep theirs)."""
+        has an ``active`` field (individual time steps), of the active ones (the others keep theirs).
+        ``potential``: when every particle is a target, the same gravity pass also writes the potential
+        (``pot``), which :meth:`potential` then returns until the next call: for an integrator whose
+        step ends on an output with this call, the positions final."""
         n = self.p.n
         if self.hydro_on:
             self.hydro.rates(n)
         else:
             self.p.a.fill(0.0)
-        if self.gravity_on:  # the potential is only needed for diagnostics: see potential()
+        pot = None
+        if self.gravity_on:
+            n_active = n if self._active_list is None else self._list_active(n)
+            pot = self.p.pot if potential and n_active == n else None
             if self._active_list is None:  # all: the direct sum's own order (and its exact momentum in mixed precision)
-                self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a, None, n)
+                self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a, pot, n)
             else:  # individual time steps: into a_grav of the active, then added to their a
-                n_active = self._list_active(n)
                 if n_active < n:
                     self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a_grav, None, n,
                                             targets=self._active_list, n_targets=n_active)
                 else:
-                    self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a_grav, None, n)
+                    self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a_grav, pot, n)
                 self._add_gravity(n)
         if self.damping:
             self._damp(n, self.damping)
         self.rate_evaluations += 1
+        self._rates_done += 1
+        self._potential_key = (self._rates_done, self.p.writes) if pot is not None else None
 
     def reorder(self) -> None:
         """Sort every particle field by neighbour-grid cell (IDs travel with the particles), so
@@ -244,9 +253,11 @@ class System:
 
     # ------------------------------------------------------------ diagnostics
     def potential(self) -> np.ndarray:
-        """Gravitational potential per unit mass at the current positions (an extra O(N^2) pass)."""
-        self.p.require("a_scratch", like="a")
-        self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a_scratch, self.p.pot, self.p.n)
+        """Gravitational potential per unit mass at the current positions: the last :meth:`rates` call's
+        if it computed it and no host write of the particles came since, else an extra O(N^2) pass."""
+        if self._potential_key != (self._rates_done, self.p.writes):
+            self.p.require("a_scratch", like="a")
+            self.gravity.accumulate(self.p.x, self.p.m, self.p.h, self.p.a_scratch, self.p.pot, self.p.n)
         return self.p.get("pot")
 
     def diagnostics(self) -> dict:

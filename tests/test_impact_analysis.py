@@ -339,6 +339,15 @@ def test_remnant_report_on_a_constructed_snapshot(tmp_path):
     assert r["max_density_kg_m3"] == pytest.approx(0.24 * PLANETARY.density, rel=1e-12)
 
 
+def test_without_the_clump_search_the_same_disk(scene, result):
+    """``clumps=False`` (the monitor's second criterion) skips only the clump search."""
+    pos, vel, mass, mat, org, _ = scene
+    r = classify(pos, vel, mass, G=G, material=mat, origin=org, clumps=False)
+    assert np.array_equal(r.labels, result.labels) and r.disk_mass == result.disk_mass
+    assert r.largest_clump_mass == r.largest_escaping_clump_mass == 0.0 and r.largest_clump_n == 0
+    assert result.largest_clump_mass > 0.0
+
+
 def test_given_potential_finds_the_same_planet(scene, result):
     """A run's own potential (here the exact softened direct sum) seeds step 1 instead of the sampled
     estimate: the same converged classification."""

@@ -241,3 +241,32 @@ def test_state_restore_continues_bit_identically():
     for key in ("accepted_steps", "rejected_steps", "switch_log", "mode", "steps_pc", "dt_proposed"):
         assert ca[key] == cb[key], key
     assert cb["force_evaluations"] == ca["force_evaluations"] + 1  # start() re-evaluates the rates once
+
+
+# ------------------------------------------------------------ outputs' potential
+@pytest.mark.parametrize("timestep", ["global", "individual"])
+def test_a_step_onto_an_output_brings_its_potential(timestep, monkeypatch):
+    """A leapfrog step (or block) that ends on its dt_max, as on an output, computes the potential in
+    its own gravity pass, and the diagnostics take it without a second O(N^2) pass; after a host
+    write of the particles the potential is computed again. Both against the numpy reference."""
+    from taichi_sph.gravity.direct import direct_sum_numpy
+
+    sim = ts.Simulation.from_scene("evrard", n=8, timestep=timestep, progress=False)
+    system, integ = sim.system, sim.integrator
+    integ.start()
+    t, dt_max = 0.0, 0.5 * integ.dt_next  # below every particle's limit: one step (block) that ends on dt_max
+    while t < dt_max * (1 - 1e-12):
+        t += integ.step(dt_max - t)
+    calls = []
+    accumulate = system.gravity.accumulate
+    monkeypatch.setattr(system.gravity, "accumulate", lambda *a, **kw: calls.append(1) or accumulate(*a, **kw))
+
+    def reference():
+        p = system.p.read(("x", "m", "h"))
+        return direct_sum_numpy(p["x"], p["m"], p["h"], system.gravity.G, system.physics.gravity_softening)[1]
+
+    np.testing.assert_allclose(system.potential(), reference(), rtol=1e-5)
+    assert calls == []
+    system.p.write({"x": 1.01 * system.p.get("x")}, system.n)
+    np.testing.assert_allclose(system.potential(), reference(), rtol=1e-5)
+    assert calls == [1]

@@ -339,6 +339,7 @@ def classify(
     linking_length: float | None = None,
     min_clump_particles: int = 5,
     check_clump_bound: bool = True,
+    clumps: bool = True,
     potential=None,
 ) -> ImpactResult:
     """Split a post-impact snapshot into planet, disk and escaping particles (Canup 2004).
@@ -378,6 +379,8 @@ def classify(
     min_clump_particles : smallest FoF group counted as a clump.
     check_clump_bound : keep only groups whose kinetic + mutual (Plummer-softened,
         softening 0.1 linking length) potential energy in their own frame is negative.
+    clumps : False skips the clump search (the clump fields are then 0), e.g. for a second
+        criterion's disk on the same snapshot.
     potential : optional (N,) gravitational potential per unit mass (a run's own direct
         sum); with it the initial centre (step 1) is the particle of least potential among
         all, instead of the sampled estimate.
@@ -444,7 +447,7 @@ def classify(
         spacing = (4.0 / 3.0 * math.pi * R**3 / n_p) ** (1.0 / 3.0)
         linking_length = link_factor * spacing
     (clump_mass, clump_n), (esc_mass, esc_n) = _largest_clumps(
-        pos, vel, mass, labels != PLANET, linking_length, G,
+        pos, vel, mass, (labels != PLANET) & clumps, linking_length, G,
         max(int(min_clump_particles), 1), check_clump_bound, (M, xp, vp),
     )
     return ImpactResult(

@@ -19,7 +19,7 @@ class Integrator:
         self.dt_next = None
 
     def start(self) -> None:
-        self.system.rates()
+        self.system.rates(potential=True)  # the first output's
         self.dt_next = self.system.timestep()
 
     def step(self, dt_max: float) -> float:  # pragma: no cover - interface

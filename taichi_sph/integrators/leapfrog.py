@@ -49,7 +49,7 @@ class Leapfrog(Integrator):
         dt = min(self.dt_next, dt_max)
         n = self.system.n
         self._kick_drift(n, dt)
-        self.system.rates()
+        self.system.rates(potential=dt >= dt_max)  # a step that ends on an output gives its potential
         self._kick(n, dt)
         self.accepted += 1
         self.dt_next = self.system.timestep()

@@ -370,7 +370,7 @@ class LeapfrogBins(Leapfrog):
         nxt = int(self._next_tick(n))
         delta = (nxt - self.tick) * tick_dt
         self._drift(n, nxt, delta, tick_dt)
-        self.system.rates()
+        self.system.rates(potential=nxt == 1 << K_MAX and self.block_to_output)  # all active: an output's
         counts = self._bin_count.to_numpy()
         self.bin_updates = [a + int(b) for a, b in zip(self.bin_updates, counts[: K_MAX + 1])]
         self.updates += int(counts[: K_MAX + 1].sum())

@@ -72,7 +72,7 @@ def impact_monitor(units=PLANETARY, planet_density=None, tables=None):
                   potential=particles.get("pot"))  # the run's own potential, fresh from its diagnostics
         result = classify(*args, **kw)
         out = impact_metrics(result, units)
-        peri = impact_metrics(classify(*args, criterion="periapsis", **kw), units)
+        peri = impact_metrics(classify(*args, criterion="periapsis", clumps=False, **kw), units)
         for key in ("disk_mass_lunar", "disk_iron_fraction", "disk_impactor_fraction", "n_disk"):
             out[f"{key}_periapsis"] = peri[key]
         if "rho" in particles and np.isin(particles["mat"], table_ids).any():
