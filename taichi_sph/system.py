@@ -2,8 +2,8 @@
 
 :class:`System` is what integrators see: ``rates()`` fills the accelerations
 (and du/dt with hydro) for the current state, ``timestep()`` gives the global
-step limit, ``state_fields`` names what an integrator advances. Nothing is
-built for a module that is off.
+step limit, ``evolve_energy`` says whether u is integrated (else x and v only). Nothing
+is built for a module that is off.
 """
 import math
 
@@ -56,7 +56,6 @@ class System:
                                                                 capacity=capacity)
         # u is integrated unless a relaxation holds it (Physics.fixed_temperature / fixed_energy)
         self.evolve_energy = physics.hydro and not physics.holds_energy
-        self.state_fields = ("x", "v", "u") if self.evolve_energy else ("x", "v")
         self.dt_min_field = ti.field(self.p.real, ())
         self.bad_field = ti.field(ti.i64, ())
         self.rate_evaluations = 0

@@ -224,7 +224,6 @@ class Tabulated(PlanetaryEOS):
         self.materials = mats
         self.material_ids = tuple(m.mat_id for m in mats)
         self.n_mat = len(mats)
-        self.tables_dir = tables
         self.tables = tuple(load_table(str(table_path(m, tables))) for m in mats)
         self.n_rho = max(t.shape[0] for t in self.tables)
         self.n_T = max(t.shape[1] for t in self.tables)

@@ -71,7 +71,6 @@ class SPHHydro:
         self.eos = eos
         self.dim = particles.dim
         self.use_viscosity = viscosity is not None
-        self.visc = viscosity
         self.alpha = viscosity.alpha if viscosity else 0.0
         self.beta = viscosity.beta if viscosity else 0.0
         self.use_balsara = bool(viscosity and viscosity.balsara)

@@ -21,7 +21,7 @@ Which solution is propagated:
   Fehlberg's own choice, b4, the orbit test measures slopes 4.5-4.8 at 400-1600
   steps per orbit: pre-asymptotic, so the cleaner fifth-order variant is used.)
 
-The state is the System's ``state_fields``: x, v (and u when it is integrated), with
+The state is x, v (and u when the System's ``evolve_energy``), with
 derivatives v, a (and du/dt). Smoothing lengths are not integrated: each
 ``system.rates()`` solves the grad-h density at the stage positions starting
 from the current h, so after an accepted step h is what the density solve left
