@@ -20,12 +20,15 @@ f64 need two):
 * ``bins``: sub-steps of individual time steps on the same IC: each sub-step's wall, its active
   particles and those beside them, and the pair kicks' pass (the near pairs' impulses) over the
   force pass's neighbour lists against the grid walk it replaced, timed on the same state;
+* ``outputs``: one output on the same IC (the diagnostics and the impact monitor) after a step that
+  ends on it, against what the previous code added there: the potential's own O(N^2) pass (now the
+  step's gravity pass sums it) and the clump search of the second (periapsis) classification;
 * ``--race``: the whole run SWIFT timed, ``taichi-sph run ic_file --set ic=FILE --set
   t_end=4000s`` with global and with individual time steps (``--timesteps``), each in a fresh
   process: wall, steps, particle updates, updates/s, energy and angular-momentum drift, beside
   SWIFT's recorded figures for the same file (192 s wall, 661 steps, 10.16 M updates, 2 threads).
 
-Usage: ``python tools/bench.py [--parts gravity hydro impact step bins] [--ic FILE] [--quick]``, or
+Usage: ``python tools/bench.py [--parts gravity hydro impact step bins outputs] [--ic FILE] [--quick]``, or
 ``python tools/bench.py --race --ic FILE [--timesteps global individual]``.
 Timings are best-of-repeats after a warm-up (compilation excluded). The machines
 are shared: run it twice and compare.
@@ -201,6 +204,34 @@ def part_bins(ic, steps):
     return rows
 
 
+def part_outputs(ic, steps):
+    """One output after a step that ends on it (the diagnostics, whose potential that step's gravity pass
+    summed, and the impact monitor) against the previous code's: plus the potential's own pass and the
+    periapsis classification's clump search."""
+    import taichi_sph as ts
+    from taichi_sph.analysis.impact import classify
+
+    sim = ts.Simulation.from_scene("ic_file", ic=str(ic), progress=False)
+    _warm(sim)
+    system, integ = sim.system, sim.integrator
+    integ.step(0.5 * integ.dt_next)  # below the step limit: the step ends on its dt_max, as on an output
+    t_diag = _best(sim.diagnostics, steps)
+    system.p.require("a_scratch", like="a")
+    t_pass = _best(lambda: system.gravity.accumulate(system.p.x, system.p.m, system.p.h, system.p.a_scratch,
+                                                     system.p.pot, system.n), steps)
+    particles = sim.particles()
+    t_monitor = _best(lambda: sim.setup.monitors["impact"](particles, sim.t), steps)
+    args = (particles["x"], particles["v"], particles["m"])
+    kw = dict(G=sim.setup.units.G, criterion="periapsis", density=particles["rho"], potential=particles["pot"])
+    t_clumps = (_best(lambda: classify(*args, **kw), steps)
+                - _best(lambda: classify(*args, clumps=False, **kw), steps))
+    now = t_diag + t_monitor
+    before = now + t_pass + t_clumps
+    return [{"N": system.n, "output_s": now, "diagnostics_s": t_diag, "monitor_s": t_monitor,
+             "previous_output_s": before, "potential_pass_s": t_pass, "clump_search_s": t_clumps,
+             "previous_vs_now": before / now}]
+
+
 def _child(part, precision, sizes, steps, ic):
     from taichi_sph import backend
 
@@ -210,8 +241,8 @@ def _child(part, precision, sizes, steps, ic):
         from bench_gravity import bench_gravity
 
         return bench_gravity(n_list=sizes, repeats=2)
-    if part in ("step", "bins"):
-        return {"step": part_step, "bins": part_bins}[part](ic, steps)
+    if part in ("step", "bins", "outputs"):
+        return {"step": part_step, "bins": part_bins, "outputs": part_outputs}[part](ic, steps)
     return {"hydro": part_hydro, "impact": part_impact}[part](sizes, steps)
 
 
@@ -263,7 +294,7 @@ def _print_table(title, rows):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--parts", nargs="+", default=["gravity", "hydro", "impact", "step"],
-                    choices=("gravity", "hydro", "impact", "step", "bins"))
+                    choices=("gravity", "hydro", "impact", "step", "bins", "outputs"))
     ap.add_argument("--ic", type=Path, default=None, help="IC file of the 'step' part (e.g. the 31,740-particle one)")
     ap.add_argument("--quick", action="store_true", help="small sizes (a smoke test of the tool)")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
@@ -286,9 +317,9 @@ def main(argv=None):
         return 0
     sizes = {"hydro": [12, 20] if args.quick else [24, 40],
              "gravity": [1024, 2048] if args.quick else [4096, 32768, 131072],
-             "impact": [600, 1500] if args.quick else [1500, 3008], "step": [0], "bins": [0]}
+             "impact": [600, 1500] if args.quick else [1500, 3008], "step": [0], "bins": [0], "outputs": [0]}
     for part in args.parts:
-        if part in ("step", "bins") and not args.ic:
+        if part in ("step", "bins", "outputs") and not args.ic:
             print(f"\n{part}: skipped (give --ic FILE; make the benchmark IC with "
                   "`python ../shared/tools/make_impact_ic.py 30000 ic.hdf5`, WoMa from pip)")
             continue
