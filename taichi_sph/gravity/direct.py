@@ -64,7 +64,7 @@ import numpy as np
 import taichi as ti
 
 from .. import backend
-from ..reduce import BlockSum
+from ..reduce import BlockSum, prefix_sum, scan_blocks
 from .base import GravitySolver
 from .softening import get_softening
 
@@ -171,6 +171,7 @@ class DirectGravity(GravitySolver):
         self.order = ti.field(ti.i32, capacity)  # order[k]: the particle in sorted slot k
         self.key = ti.field(ti.i32, capacity)
         self.cell_start = ti.field(ti.i32, 8 ** _morton_bits(capacity) + 1)
+        self._scan_partial = ti.field(ti.i32, scan_blocks(8 ** _morton_bits(capacity) + 1))
         self.box = ti.Vector.field(3, ti.f64, 2)  # bounding box of all particles: lower, upper
         self.tile_lo = ti.Vector.field(3, ti.f64, n_tiles)
         self.tile_hi = ti.Vector.field(3, ti.f64, n_tiles)
@@ -250,9 +251,8 @@ class DirectGravity(GravitySolver):
                 key |= _spread_bits(cell) << c
             self.key[i] = key
             ti.atomic_add(self.cell_start[key + 1], 1)
-        ti.loop_config(serialize=True)  # cell_start[k] = particles in cells < k
-        for k in range(n_cells):
-            self.cell_start[k + 1] += self.cell_start[k]
+        prefix_sum(self.cell_start, n_cells + 1, self._scan_partial,  # cell_start[k] = particles in cells < k
+                   ti.static(backend.current().arch != "cpu"))
         # scatter: stable on the CPU (a serial pass: the same order every run, so sums are
         # bit-reproducible); on a GPU the order inside a cell follows the atomics
         if ti.static(backend.current().arch == "cpu"):

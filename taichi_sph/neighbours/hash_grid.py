@@ -34,6 +34,7 @@ import numpy as np
 import taichi as ti
 
 from .. import backend
+from ..reduce import prefix_sum, scan_blocks
 
 _MAX_CELL = 1 << 28  # cell coordinates are clamped here (far-away particles share edge cells)
 _SLACK = 1e-5  # relative: a row this much beyond the reach is still visited (rounding of the cell bounds)
@@ -58,6 +59,7 @@ class HashGrid:
         self.table_size = 1 << max(10, math.ceil(math.log2(2 * capacity)))
         self.bucket_count = ti.field(ti.i32, levels * self.table_size)
         self.bucket_start = ti.field(ti.i32, levels * self.table_size + 1)
+        self._scan_partial = ti.field(ti.i32, scan_blocks(levels * self.table_size + 1))
         self.particle_bucket = ti.field(ti.i32, capacity)  # -1: not binned
         self.particle_level = ti.field(ti.i32, capacity)
         self.particle_cell = ti.Vector.field(dim, ti.i32, capacity)
@@ -218,13 +220,12 @@ class HashGrid:
             b = self.bucket_of(self.particle_cell[i], self.particle_level[i])
             self.particle_bucket[i] = b
             ti.atomic_add(self.bucket_count[b], 1)
-        # serial exclusive prefix sum (~3.5 ms for 262k buckets on 2 CPU cores; Taichi's PrefixSumExecutor
-        # is CUDA/Vulkan only)
-        ti.loop_config(serialize=True)
+        # exclusive prefix sum: bucket_start[b] = particles in buckets < b
         for b in range(self.levels * self.table_size):
-            if b == 0:
-                self.bucket_start[0] = 0
-            self.bucket_start[b + 1] = self.bucket_start[b] + self.bucket_count[b]
+            self.bucket_start[b + 1] = self.bucket_count[b]
+        self.bucket_start[0] = 0
+        prefix_sum(self.bucket_start, self.levels * self.table_size + 1, self._scan_partial,
+                   ti.static(backend.current().arch != "cpu"))
         # scatter into the buckets' slices
         for b in self.bucket_count:
             self.bucket_count[b] = 0
