@@ -264,6 +264,20 @@ def test_search_rebuild_after_moving_particles():
     check_against_brute_force(x2[:150], H[:150])  # fewer particles than last time
 
 
+def test_search_levels_by_need():
+    """Supports spanning less than the spare levels cover: only the levels in use are binned and scanned,
+    and a narrow build after a wide one (stale buckets above) and a wide one after it find the exact sets."""
+    rng = np.random.default_rng(5)
+    x, H_wide = multiscale(rng, 300, 3)
+    _, t = check_against_brute_force(x, H_wide)
+    assert t.search.used_levels == t.search.levels
+    H_narrow = H_wide[0] * rng.uniform(0.7, 1.3, len(x))  # a factor 1.9: two levels
+    check_against_brute_force(x, H_narrow)
+    assert t.search.used_levels == 2, t.search.cells
+    assert np.array_equal(np.flatnonzero(t.search.count.to_numpy()), [0, 1])
+    check_against_brute_force(x, H_wide)
+
+
 # ----------------------------------------------------------- one HashGrid
 @pytest.mark.parametrize("kind", list(SETS))
 @pytest.mark.parametrize("dim", [1, 2, 3])

@@ -19,7 +19,9 @@ Levels: so that a few particles with huge h (a hot blast centre, ejecta in vacuu
 not make every particle scan huge cells, a grid can hold several levels, each with its
 own cell size c_k and the largest support R_k it takes (R_k = c_k, or a multiple of it:
 cells smaller than the supports); particle i goes to the first level with R_k >= H_i.
-All levels share one table (level k owns buckets [k T, (k+1) T)) and one sort. A
+All levels share one table (level k owns buckets [k T, (k+1) T)) and one sort; a build clears and
+scans only the buckets of the levels in use (those smaller than the largest, and the first of that
+size), so spare levels cost nothing while the supports span less than they cover. A
 gather from x_i with reach H_i scans, in every level k, the cells within max(H_i, R_k)
 (or the level's particles directly when that is fewer), which finds every j with
 r_ij < max(H_i, H_j). The level loop runs at run time: one copy of the pair code.
@@ -77,6 +79,7 @@ class HashGrid:
         self.stride = ti.Vector.field(dim, ti.i64, levels)  # linear cell index = (c - key_lo) . stride
         self.dense = ti.field(ti.i32, levels)  # 1: the level's box fits the table (no two of its cells share a bucket)
         self.cells = [0.0] * levels
+        self.used_levels = levels  # the levels the last build binned into (the rest are empty)
         self._no_h = None  # stands in for h when every particle goes to level 0
 
     # ------------------------------------------------------------------ build
@@ -116,15 +119,18 @@ class HashGrid:
         self.cells = cells
         reach = np.array(cells, dtype=np.float64) * supports_per_cell  # no support in level k exceeds this
         upper = reach / (scale * headroom)
-        upper[-1] = 1e300
+        # levels in use: up to the first as large as the last, which takes the rest (a level the size of
+        # an earlier one gets no particle); the table's buckets beyond them are neither cleared nor scanned
+        self.used_levels = 1 + next(k for k in range(self.levels) if cells[k] >= cells[-1])
+        upper[self.used_levels - 1:] = 1e300
         reals = np.column_stack([np.array(sizes, dtype=np.float64), upper, reach]).astype(self.np_real)
         self._set_levels(reals, np.array(ncell, dtype=np.int32))
         if h is None:
             if self._no_h is None:
                 self._no_h = ti.field(self.sorted_pos.dtype, self.capacity)
-            self._bin(x, n, self._no_h, 0)
+            self._bin(x, n, self._no_h, 0, self.used_levels)
         else:
-            self._bin(x, n, h, 1)
+            self._bin(x, n, h, 1, self.used_levels)
 
     @ti.kernel
     def _set_levels(self, reals: ti.types.ndarray(ndim=2), ncell: ti.types.ndarray(ndim=2)):
@@ -181,11 +187,12 @@ class HashGrid:
         return d
 
     @ti.kernel
-    def _bin(self, x: ti.template(), n: ti.i32, h: ti.template(), by_size: ti.i32):
-        """Bin, count, prefix-sum and scatter the first n particles: one kernel, its loops run one after
-        another (at small N the launches, not the loops, are the cost)."""
-        for b in self.bucket_count:
-            self.bucket_count[b] = 0
+    def _bin(self, x: ti.template(), n: ti.i32, h: ti.template(), by_size: ti.i32, used: ti.i32):
+        """Bin, count, prefix-sum and scatter the first n particles into the first ``used`` levels: one
+        kernel, its loops run one after another (at small N the launches, not the loops, are the cost)."""
+        n_buckets = used * self.table_size
+        for b in range(n_buckets + 1):  # bucket_start[b + 1]: the particles in bucket b, then their running sum
+            self.bucket_start[b] = 0
         for k in range(self.levels):
             self.count[k] = 0
             for d in ti.static(range(self.dim)):
@@ -194,7 +201,7 @@ class HashGrid:
         for i in range(n):
             lev = 0
             if by_size:
-                while lev < self.levels - 1 and h[i] > self.upper[lev]:
+                while lev < used - 1 and h[i] > self.upper[lev]:
                     lev += 1
             c = self.cell_of(x[i], lev)
             self.particle_level[i] = lev
@@ -219,22 +226,18 @@ class HashGrid:
         for i in range(n):
             b = self.bucket_of(self.particle_cell[i], self.particle_level[i])
             self.particle_bucket[i] = b
-            ti.atomic_add(self.bucket_count[b], 1)
+            ti.atomic_add(self.bucket_start[b + 1], 1)
         # exclusive prefix sum: bucket_start[b] = particles in buckets < b
-        for b in range(self.levels * self.table_size):
-            self.bucket_start[b + 1] = self.bucket_count[b]
-        self.bucket_start[0] = 0
-        prefix_sum(self.bucket_start, self.levels * self.table_size + 1, self._scan_partial,
-                   ti.static(backend.current().arch != "cpu"))
+        prefix_sum(self.bucket_start, n_buckets + 1, self._scan_partial, ti.static(backend.current().arch != "cpu"))
         # scatter into the buckets' slices
-        for b in self.bucket_count:
+        for b in range(n_buckets):
             self.bucket_count[b] = 0
         for i in range(n):
             b = self.particle_bucket[i]
             slot = self.bucket_start[b] + ti.atomic_add(self.bucket_count[b], 1)
             self.sorted_index[slot] = i
         # insertion sort of each bucket by particle index: a deterministic order
-        for b in range(self.levels * self.table_size):
+        for b in range(n_buckets):
             s0 = self.bucket_start[b]
             s1 = self.bucket_start[b + 1]
             for s in range(s0 + 1, s1):
