@@ -331,6 +331,21 @@ def test_timestep_collapse_names_the_limiting_particle(reference, tmp_path):
 
 
 # --------------------------------------------------------------------------- every integrator
+def test_every_integrator_that_starts_its_own_way_resumes_its_own_way():
+    """An integrator whose start() evaluates or derives more than the base class's needs a resume() that
+    derives the same from the restored fields (the base resume() does nothing)."""
+    from taichi_sph.integrators import NAMES, integrator_class
+    from taichi_sph.integrators.base import Integrator
+    from taichi_sph.integrators.leapfrog_bins import LeapfrogBins
+
+    classes = [integrator_class(name) for name in NAMES] + [LeapfrogBins]
+    own_start = [c for c in classes if c.start is not Integrator.start]
+    assert {c.__name__ for c in own_start} >= {"RKF12", "RKF45", "Auto", "LeapfrogBins"}
+    for c in own_start:
+        if c is not LeapfrogBins:  # its start() only sets the active flags, which a checkpoint holds
+            assert c.resume is not Integrator.resume, c.__name__
+
+
 @pytest.mark.parametrize("integrator,timestep", [("rkf12", "global"), ("rkf45", "global"), ("pc", "global"),
                                                 ("auto", "global"), ("leapfrog", "individual")])
 def test_every_integrator_resumes_bit_identically(integrator, timestep, tmp_path):

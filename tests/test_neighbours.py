@@ -278,6 +278,25 @@ def test_search_levels_by_need():
     check_against_brute_force(x, H_wide)
 
 
+@pytest.mark.parametrize("kind", ["multiscale", "equal", "two", "odd"])
+def test_search_median_and_largest_h_on_the_device(kind):
+    """The grid's sizes come from the device: the median's bin edge within 2^-7 above numpy's lower
+    median, the largest h exact."""
+    rng = np.random.default_rng(17)
+    n = {"two": 2, "odd": 301}.get(kind, CAP)
+    _, H = multiscale(rng, n, 3)
+    if kind == "equal":
+        H[: n // 2 + 3] = 0.0123  # the median sits on a run of equal values
+    t = tools(3)
+    t.h.from_numpy(_pad(H, CAP))
+    H = t.h.to_numpy()[:n]  # in the field's precision
+    t.search._median_and_max(t.h, n)
+    edge, top = t.search._h_stats.to_numpy()
+    lower_median = np.sort(H)[(n + 1) // 2 - 1]
+    assert lower_median <= edge <= lower_median * (1 + 2.0**-7), (edge, lower_median)
+    assert top == H.max()
+
+
 # ----------------------------------------------------------- one HashGrid
 @pytest.mark.parametrize("kind", list(SETS))
 @pytest.mark.parametrize("dim", [1, 2, 3])

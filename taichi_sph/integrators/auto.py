@@ -170,7 +170,7 @@ class Auto(Integrator):
                 "evaluations": dict(self.evaluations), "rkf12": self.rkf.state(), "pc": self.pc.state()}
 
     def restore(self, state: dict) -> None:
-        """Continue from a checkpoint (then ``start()`` re-evaluates the rates, keeping the step proposal)."""
+        """Continue from a checkpoint, keeping the step proposal; :meth:`resume` follows."""
         self.rkf.restore(state["rkf12"])
         self.pc.restore(state["pc"])  # the later one sets system.rate_evaluations; both hold the same value
         self.dt_next = state["dt_next"]
@@ -184,3 +184,13 @@ class Auto(Integrator):
         self.evaluations = dict(state["evaluations"])
         self._sync_counts()
         self._restored = True
+
+    def resume(self) -> None:
+        """After a checkpoint's restore: the rates at the restored state are the particle fields the last
+        step wrote (not evaluated again: see :meth:`ExplicitRK.resume`); the Courant step is derived from them."""
+        hc = self.system.timestep()
+        self.rkf._h_courant = self.pc._h_courant = hc
+        if self.rkf.h_prop is None:
+            self.rkf.h_prop = hc
+        self._restored = False
+        self.dt_next = self.active._dt_limit()

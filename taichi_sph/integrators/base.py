@@ -41,3 +41,9 @@ class Integrator:
         self.dt_next = state["dt_next"]
         self.accepted = state["accepted"]
         self.rejected = state["rejected"]
+
+    def resume(self) -> None:
+        """After :meth:`restore` and the particles' restore, in place of :meth:`start`: derive what
+        ``start`` would, from the restored fields only, and never evaluate the rates again (they are
+        particle fields, and a new density solve from the converged h differs in the last bits, so the
+        run would not resume bit-identically). Here nothing: ``dt_next`` is in :meth:`state`."""

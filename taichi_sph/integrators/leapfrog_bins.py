@@ -397,10 +397,6 @@ class LeapfrogBins(Leapfrog):
         self.p.active.fill(1)  # the first rates: every particle
         super().start()
 
-    def resume(self) -> None:
-        """After a checkpoint's restore: nothing to derive (bins, ticks, half-step velocities and the
-        active flags are particle fields; the block and tick are in :meth:`state`)."""
-
     # -------------------------------------------------------------- counters
     def counters(self) -> dict:
         out = super().counters()

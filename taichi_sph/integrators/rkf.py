@@ -334,8 +334,7 @@ class ExplicitRK(Integrator):
                 "force_evaluations": self.system.rate_evaluations}
 
     def restore(self, state: dict) -> None:
-        """Continue from a checkpoint; ``start()`` then re-evaluates the rates (the FSAL k_0) but keeps the
-        saved step proposal, so the steps continue as in the uninterrupted run."""
+        """Continue from a checkpoint, with the saved step proposal; :meth:`resume` follows."""
         self.dt_next = state["dt_next"]
         self.accepted = state["accepted"]
         self.rejected = state["rejected"]
@@ -346,6 +345,17 @@ class ExplicitRK(Integrator):
         if "force_evaluations" in state:
             self.system.rate_evaluations = state["force_evaluations"]
         self._restored = True
+
+    def resume(self) -> None:
+        """After a checkpoint's restore: the rates at the restored state (the next step's k_1) are the
+        particle fields the last step's final evaluation wrote, so they are not evaluated again (a new
+        density solve from the converged h would differ in the last bits); only the Courant step is
+        derived from them, as at the end of :meth:`step`."""
+        self._h_courant = self.system.timestep()
+        if self.h_prop is None:
+            self.h_prop = self._h_courant
+        self._restored = False
+        self.dt_next = self._dt_limit()
 
 
 @ti.data_oriented

@@ -356,22 +356,53 @@ class NeighbourSearch(HashGrid):
     largest support (times the margin, within half a periodic box). A gather of reach H
     then scans rows of 5 cells, (2.5 H)^3 around x_i instead of (3 H)^3: measured on the
     31,740-particle impact, the density pass 1.5x faster than with support-sized cells.
+
+    The median and the largest h are found on the device and only those two numbers come to
+    the host: the median as the upper edge of its bin in a histogram of h's float32 bit
+    patterns (their top 16 bits: bins 2^-7 wide in relative terms, counted with integer
+    atomics, so the same bits every run), the largest by an atomic max.
     """
 
     SUPPORTS_PER_CELL = 2.0
+    _KEY_SHIFT = 16  # a histogram bin: the float32 bit patterns with the same top 16 bits
+    _KEYS = 1 << (31 - _KEY_SHIFT)  # non-negative float32 patterns (sign bit 0)
 
     def __init__(self, capacity, dim, box=(0.0, 0.0, 0.0), levels=5):
         super().__init__(capacity, dim, box, levels=levels)
         self.scale = 1.0
+        self._hist = ti.field(ti.i32, self._KEYS + 1)  # hist[k + 1]: particles in bin k, then the running sum
+        self._hist_partial = ti.field(ti.i32, scan_blocks(self._KEYS + 1))
+        self._h_stats = ti.field(self.sorted_pos.dtype, 2)  # (median bin's upper edge, largest h)
+        self._median_key = ti.field(ti.i32, ())
+
+    @ti.kernel
+    def _median_and_max(self, h: ti.template(), n: ti.i32):
+        """``_h_stats`` = (the upper edge of the bin holding the lower median of h[0..n-1], max h)."""
+        for k in self._hist:
+            self._hist[k] = 0
+        self._h_stats[1] = 0.0
+        self._median_key[None] = 0
+        for i in range(n):
+            bits = ti.bit_cast(ti.cast(ti.abs(h[i]), ti.f32), ti.i32)
+            ti.atomic_add(self._hist[(bits >> self._KEY_SHIFT) + 1], 1)
+            ti.atomic_max(self._h_stats[1], h[i])
+        prefix_sum(self._hist, self._KEYS + 1, self._hist_partial, ti.static(backend.current().arch != "cpu"))
+        rank = (n + 1) // 2  # the lower median's rank (1-based)
+        for k in range(self._KEYS):
+            if self._hist[k] < rank and self._hist[k + 1] >= rank:
+                self._median_key[None] = k
+        self._h_stats[0] = ti.cast(ti.bit_cast((self._median_key[None] + 1) << self._KEY_SHIFT, ti.f32),
+                                   self._h_stats.dtype)
 
     def rebuild(self, x, n, h, scale, margin=1.05):
         """Bin by support radius H = scale * h (``h`` a field); ``margin`` leaves room for every h to grow
         (each particle's level holds supports ``margin`` times its own)."""
-        H = scale * h.to_numpy()[:n].astype(np.float64)
+        self._median_and_max(h, n)
+        h_median, h_top = (float(v) for v in self._h_stats.to_numpy())
         periodic = [b for b in self.box_lengths if b > 0]
         half_box = 0.5 * min(periodic) if periodic else math.inf
-        c0 = float(np.median(H)) * margin
-        top = float(H.max())
+        c0 = scale * h_median * margin
+        top = scale * h_top
         top = min(top * margin, half_box) if top <= half_box else top * margin  # too large: build() says so
         supports = [min(c0 * 2**k, top) for k in range(self.levels - 1)] + [max(top, c0)]
         self.scale = scale

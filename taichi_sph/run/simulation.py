@@ -239,8 +239,8 @@ class Simulation:
         """Restore the whole state from a :class:`~taichi_sph.io.checkpoint.Checkpoint`.
 
         Every particle field is overwritten with the stored array (same dtype and
-        shape, else :class:`ResumeError`), then ``integrator.restore(state)``; the
-        integrator's ``start()`` is not called again.
+        shape, else :class:`ResumeError`), then ``integrator.restore(state)`` and ``integrator.resume()``
+        (not ``start()``: the rates are not evaluated again).
         """
         meta = ckpt.meta
         expected = {"precision": self.backend.precision, "dim": self.system.dim, "capacity": self.system.p.capacity,
@@ -252,7 +252,7 @@ class Simulation:
         check_resumable(ckpt, self.name, self.parameters, expected)
         restore_particles(self.system.p, ckpt)
         self.integrator.restore(meta["integrator_state"])
-        self._resume_integrator()
+        self.integrator.resume()
         self.system.rate_evaluations = int(meta["rate_evaluations"])
         self.t = float(meta["t"])
         self.steps = int(meta["step"])
@@ -266,23 +266,6 @@ class Simulation:
         self.restarts = int(meta.get("restarts", 0)) + 1
         self._last_ckpt_step = self.steps
         self.last_checkpoint = ckpt.path
-
-    def _resume_integrator(self) -> None:
-        """After ``restore()``: the integrator's ``resume()`` hook if it has one (it must only derive values
-        from the restored fields, e.g. ``system.timestep()``, never change them). An integrator without one
-        whose ``start()`` differs from the base class's is started again (``start()`` re-evaluates the rates,
-        so the resumed run may then differ from an uninterrupted one in the last bits)."""
-        from ..integrators.base import Integrator
-
-        integ = self.integrator
-        if callable(getattr(integ, "resume", None)):
-            integ.resume()
-        elif type(integ).start is not Integrator.start:
-            saved = self.system.rate_evaluations
-            integ.start()
-            self.system.rate_evaluations = saved
-            self._pending.append(f"integrator {integ.name} has no resume(): start() re-evaluated the rates; "
-                                 "the run may differ from an uninterrupted one in the last bits")
 
     # ------------------------------------------------------------- run folder
     def _event(self, message: str) -> None:
