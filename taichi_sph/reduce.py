@@ -10,6 +10,8 @@ any backend), in the blocked form of a parallel scan on a GPU.
 """
 import taichi as ti
 
+from . import backend
+
 BLOCK = 1024  # particles per partial sum
 SCAN_BLOCK = 1024  # entries per block of prefix_sum's blocked form
 
@@ -19,18 +21,23 @@ def scan_blocks(n: int) -> int:
     return max(1, (int(n) + SCAN_BLOCK - 1) // SCAN_BLOCK)
 
 
+def _blocked(blocked) -> bool:
+    """prefix_sum's form: as asked, else blocked off the CPU."""
+    return backend.current().arch != "cpu" if blocked is None else bool(blocked)
+
+
 @ti.func
-def prefix_sum(a: ti.template(), n, partial: ti.template(), blocked: ti.template()):
+def prefix_sum(a: ti.template(), n, partial: ti.template(), blocked: ti.template() = None):
     """In place, ``a[k] = a[0] + ... + a[k]`` for k < n (an i32 field). Call it at a kernel's top level:
     its loops are the kernel's own, run one after another.
 
-    ``blocked`` (a compile-time bool): the blocked scan for a GPU (Blelloch 1990's two-level form). Each
+    ``blocked`` (a compile-time bool; by default, whether the backend is not the CPU): the blocked scan for a GPU (Blelloch 1990's two-level form). Each
     block of ``SCAN_BLOCK`` entries is scanned by one thread. The block totals, in ``partial`` (an i32
     field of at least :func:`scan_blocks` (n) entries), are turned into the blocks' offsets in one serial
     pass, and the offsets are then added in parallel. Without it, one serial pass. That is faster on a
     CPU: 0.39 ms against 0.85 ms for 327,681 entries on 2 EPYC cores. A GPU runs a serial loop on one
     thread, hence the blocked form there."""
-    if ti.static(blocked):
+    if ti.static(_blocked(blocked)):
         n_blocks = (n + SCAN_BLOCK - 1) // SCAN_BLOCK
         for b in range(n_blocks):
             s = 0

@@ -251,8 +251,7 @@ class DirectGravity(GravitySolver):
                 key |= _spread_bits(cell) << c
             self.key[i] = key
             ti.atomic_add(self.cell_start[key + 1], 1)
-        prefix_sum(self.cell_start, n_cells + 1, self._scan_partial,  # cell_start[k] = particles in cells < k
-                   ti.static(backend.current().arch != "cpu"))
+        prefix_sum(self.cell_start, n_cells + 1, self._scan_partial)  # cell_start[k] = particles in cells < k
         # scatter: stable on the CPU (a serial pass: the same order every run, so sums are
         # bit-reproducible); on a GPU the order inside a cell follows the atomics
         if ti.static(backend.current().arch == "cpu"):

@@ -228,7 +228,7 @@ class HashGrid:
             self.particle_bucket[i] = b
             ti.atomic_add(self.bucket_start[b + 1], 1)
         # exclusive prefix sum: bucket_start[b] = particles in buckets < b
-        prefix_sum(self.bucket_start, n_buckets + 1, self._scan_partial, ti.static(backend.current().arch != "cpu"))
+        prefix_sum(self.bucket_start, n_buckets + 1, self._scan_partial)
         # scatter into the buckets' slices
         for b in range(n_buckets):
             self.bucket_count[b] = 0
@@ -386,7 +386,7 @@ class NeighbourSearch(HashGrid):
             bits = ti.bit_cast(ti.cast(ti.abs(h[i]), ti.f32), ti.i32)
             ti.atomic_add(self._hist[(bits >> self._KEY_SHIFT) + 1], 1)
             ti.atomic_max(self._h_stats[1], h[i])
-        prefix_sum(self._hist, self._KEYS + 1, self._hist_partial, ti.static(backend.current().arch != "cpu"))
+        prefix_sum(self._hist, self._KEYS + 1, self._hist_partial)
         rank = (n + 1) // 2  # the lower median's rank (1-based)
         for k in range(self._KEYS):
             if self._hist[k] < rank and self._hist[k + 1] >= rank:
