@@ -28,7 +28,8 @@ Run directory (``out``)
     and, on the CPU, ends bit-identical to a run never interrupted: every
     particle field (a, du/dt, rho, h and the integrator's own fields included)
     and the integrator's ``state()`` are restored exactly, and
-    ``integrator.start()`` is NOT called again, so nothing is recomputed.
+    ``integrator.resume()`` runs in place of ``start()``: it derives the next
+    step from the restored fields, and the rates are not recomputed.
 ``failure.json``
     written when the run fails (:class:`RunFailure`: NaN/inf, time-step
     collapse, ...): message, step, time, the particle and its full state.
