@@ -75,12 +75,9 @@ class Auto(Integrator):
 
     def start(self) -> None:
         self.system.rates()
-        hc = self.system.timestep()
-        self.rkf._h_courant = self.pc._h_courant = hc
-        if not self._restored or self.rkf.h_prop is None:
-            self.rkf.h_prop = hc
-        self._restored = False
-        self.dt_next = self.active._dt_limit()
+        if not self._restored:  # a restored state keeps its step proposal
+            self.rkf.h_prop = None
+        self.resume()
 
     def step(self, dt_max: float) -> float:
         sub = self.active

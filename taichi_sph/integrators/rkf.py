@@ -260,11 +260,9 @@ class ExplicitRK(Integrator):
     # ------------------------------------------------------------- driver
     def start(self) -> None:
         self.system.rates()
-        self._h_courant = self.system.timestep()
-        if not self._restored or self.h_prop is None:
-            self.h_prop = self._h_courant
-        self._restored = False
-        self.dt_next = self._dt_limit()
+        if not self._restored:  # a restored state keeps its step proposal
+            self.h_prop = None
+        self.resume()
 
     def _dt_limit(self) -> float:
         return min(self.h_prop, self._h_courant) if self.adaptive else self._h_courant
