@@ -137,7 +137,7 @@ def make_cloud(newton_iterations=None, courant_form="monaghan", courant=0.3, nei
             hyd.overflowed = n
 
         hyd.list_neighbours = no_lists
-        hyd.pairs.relist_outside = lambda *args: (0, 0)
+        hyd.pairs.relist_marked = lambda *args: 0
     sim.system.rates()
     return sim, sim.particles()
 
@@ -199,6 +199,32 @@ def test_neighbour_list_gives_the_grid_gathers_rates(cloud):
     for name in ("h", "rho", "omega", "divv", "curlv", "a", "dudt", "vsig"):
         np.testing.assert_allclose(p[name], q[name], rtol=1e-12, atol=1e-12 * np.abs(q[name]).max(), err_msg=name)
     np.testing.assert_array_equal(p["n_ngb"], q["n_ngb"])
+
+
+def test_the_h_solve_rebins_and_relists_for_grown_h(cloud, monkeypatch):
+    """The poor first guess takes both of the density passes' checks: some supports outgrow their grid
+    level (the grid is rebuilt) and some h leave their list's skin (listed again), with the same rates
+    as the fixture's (a test of the checks' counts, which come back from the passes' kernel)."""
+    from taichi_sph.neighbours import hash_grid, pair_list
+
+    calls = {"rebuild": 0, "relist": 0}
+
+    def counted(cls, name, key):
+        original = getattr(cls, name)
+
+        def wrapper(self, *args, **kwargs):
+            calls[key] += 1
+            return original(self, *args, **kwargs)
+
+        monkeypatch.setattr(cls, name, wrapper)
+
+    counted(hash_grid.NeighbourSearch, "rebuild", "rebuild")
+    counted(pair_list.NeighbourList, "relist_marked", "relist")
+    _, q = make_cloud()
+    assert calls["rebuild"] >= 2 and calls["relist"] >= 1, calls  # the first build, then at least one more
+    _, p = cloud
+    for name in ("h", "rho", "a", "dudt"):
+        np.testing.assert_array_equal(p[name], q[name], err_msg=name)
 
 
 def test_neighbour_list_holds_every_pair_in_support(cloud):

@@ -82,9 +82,9 @@ def _density_iterations(sim, steps=3):
 
     def counted(n_, it, *rest):
         visited[0] += n if it == 0 else pending["count"]
-        left = original(n_, it, *rest)
-        pending["count"] = left
-        return left
+        counts = original(n_, it, *rest)  # (unconverged, listed again, outgrown)
+        pending["count"] = int(counts[0])
+        return counts
 
     hyd._density_iteration = counted
     evals0 = sim.system.rate_evaluations

@@ -90,7 +90,6 @@ class SPHHydro:
         self.real = particles.real
         self.bits = ti.i64 if self.real == ti.f64 else ti.i32  # an integer as wide as the reals
         self.levels = grid.levels
-        self.max_h_field = ti.field(particles.real, self.levels)  # largest h per neighbour-grid level
         self.h_lo = ti.field(particles.real, particles.capacity)  # bracket of the h solve's root
         self.h_hi = ti.field(particles.real, particles.capacity)
         self.unsolved = ti.field(ti.i32, particles.capacity)  # 1: not solved this evaluation (inactive)
@@ -138,8 +137,13 @@ class SPHHydro:
             acc[6] += c[2]
 
     @ti.kernel
-    def _density_iteration(self, n: ti.i32, it: ti.i32, grid_fallback: ti.template()) -> ti.i32:
+    def _density_iteration(self, n: ti.i32, it: ti.i32, grid_fallback: ti.template()) -> ti.types.vector(3, ti.i32):
+        """One pass of the h solve over the unconverged particles. Returns (particles left unconverged,
+        of them those whose h left their neighbour list's skin (marked to be listed again), and those
+        whose support outgrew their grid level): one read per pass."""
         left = 0
+        stale = 0
+        outgrown = 0
         d = ti.static(self.dim)
         for i in range(n):
             if it == 0:
@@ -185,14 +189,9 @@ class SPHHydro:
                             h_new = 0.75 * hi
                     self.p.h[i] = ti.min(h_new, self.h_max)
                     left += 1
-        return left
-
-    @ti.kernel
-    def _max_h(self, n: ti.i32):
-        for k in range(self.levels):
-            self.max_h_field[k] = 0.0
-        for i in range(n):
-            ti.atomic_max(self.max_h_field[self.grid.particle_level[i]], self.p.h[i])
+                    outgrown += ti.select(self.grid.fits(i, self.support * self.p.h[i]), 0, 1)
+            stale += self.pairs.mark(i, self.p.h_done[i] == 0)
+        return ti.Vector([left, stale, outgrown])
 
     @ti.kernel
     def _reset_done(self, n: ti.i32):
@@ -237,19 +236,17 @@ class SPHHydro:
         self.list_pairs(n)
         relist = False
         for it in range(self.max_iter):
-            left = self._density_iteration(n, it, self.grid_fallback)
+            left, stale, outgrown = (int(c) for c in self._density_iteration(n, it, self.grid_fallback))
             if left == 0:
                 if relist:
                     self.list_neighbours(n)
                 break
-            self._max_h(n)
-            if not self.grid.covers(self.max_h_field.to_numpy()):
+            if outgrown:
                 self.grid.rebuild(self.p.x, n, self.p.h, self.support)
                 relist = True
-            stale, overflowed = self.pairs.relist_outside(self.grid, n, self.p.h_done)
             if stale:
                 relist = True
-                self.overflowed += overflowed
+                self.overflowed += self.pairs.relist_marked(self.grid, n)
         else:
             done = self.p.get("h_done")
             i = int(np.flatnonzero(done == 0)[0])

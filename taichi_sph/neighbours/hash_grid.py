@@ -177,6 +177,12 @@ class HashGrid:
         return lev * self.table_size + ti.cast(self.cell_key(c, lev) & (self.table_size - 1), ti.i32)
 
     @ti.func
+    def fits(self, i, support):
+        """Whether binned particle i's level still holds a support radius ``support`` (its h grew after
+        the build): the gathers find every pair while each particle's support fits its level."""
+        return support <= self.level_reach[self.particle_level[i]] * (1.0 + 1e-12)
+
+    @ti.func
     def separation(self, xi, xj):
         """x_i - x_j, by minimum image on periodic axes."""
         d = xi - xj
@@ -408,8 +414,3 @@ class NeighbourSearch(HashGrid):
         self.scale = scale
         self.build(x, n, [c / self.SUPPORTS_PER_CELL for c in supports], h, scale, self.SUPPORTS_PER_CELL, margin)
 
-    def covers(self, h_max_per_level) -> bool:
-        """Whether the grid still holds for smoothing lengths that grew after :meth:`rebuild`
-        (``h_max_per_level``: the largest h among each level's particles)."""
-        return all(self.scale * hm <= c * self.SUPPORTS_PER_CELL * (1 + 1e-12)
-                   for hm, c in zip(h_max_per_level, self.cells))

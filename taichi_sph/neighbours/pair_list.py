@@ -11,7 +11,7 @@ neighbour, and its gather is scalar code with a branch per candidate.
 
 The list holds for particle i while h_i <= skin * h_i(build) (:meth:`holds`) and i's neighbours
 fitted its slots (:meth:`build` counts those that did not, for the caller to gather from the grid).
-A particle whose h leaves the skin is listed again (:meth:`relist_outside`). A pass that needs every
+A particle whose h leaves the skin is marked (:meth:`mark`) and listed again (:meth:`relist_marked`). A pass that needs every
 pair within max(H_i, H_j), as the forces do, needs every list built at the current h and within the
 grid's bounds.
 """
@@ -39,7 +39,7 @@ class NeighbourList:
         self.entries = ti.field(ti.i32, capacity * (self.slots + 1))  # per particle: its slots and a spare
         self.count = ti.field(ti.i32, capacity)  # neighbours of i; slots + 1: they did not fit
         self.h_built = ti.field(backend.current().real, capacity)
-        self.stale = ti.field(ti.i32, capacity)  # 1: to be listed again (relist_outside)
+        self.stale = ti.field(ti.i32, capacity)  # 1: to be listed again (mark, relist_marked)
 
     @ti.func
     def begin(self, i):
@@ -97,23 +97,19 @@ class NeighbourList:
         self.clear(n)
         return int(self._build(grid, n, skip, 0))
 
-    @ti.kernel
-    def _mark_outside(self, n: ti.i32, done: ti.template()) -> ti.i32:
-        c = 0
-        for i in range(n):
-            self.stale[i] = 0
-            if done[i] == 0 and self.h[i] > self.skin * self.h_built[i]:
-                self.stale[i] = 1
-                c += 1
-        return c
+    @ti.func
+    def mark(self, i, pending):
+        """Mark particle i to be listed again if it is ``pending`` (its h still changing) and its h left
+        the skin; unmark it otherwise. Returns 1 if marked. Call for each of the first n particles
+        before :meth:`relist_marked`."""
+        self.stale[i] = ti.select(pending and self.h[i] > self.skin * self.h_built[i], 1, 0)
+        return self.stale[i]
 
-    def relist_outside(self, grid, n: int, done) -> tuple[int, int]:
-        """List again the particles not ``done`` (an i32 field) whose h left the skin, from ``grid``
-        (covering their h now). Returns (particles listed again, of them with more neighbours than slots).
-        Other particles' lists may then miss a listed-again one: list all again before a pass that needs
-        every pair within max(H_i, H_j)."""
-        stale = int(self._mark_outside(n, done))
-        return (stale, int(self._build(grid, n, self.stale, 1))) if stale else (0, 0)
+    def relist_marked(self, grid, n: int) -> int:
+        """List again the marked particles (:meth:`mark`) from ``grid`` (covering their h now). Returns how
+        many of them have more neighbours than slots. Other particles' lists may then miss a listed-again
+        one: list all again before a pass that needs every pair within max(H_i, H_j)."""
+        return int(self._build(grid, n, self.stale, 1))
 
     @ti.func
     def holds(self, i, hi):
