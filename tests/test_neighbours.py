@@ -10,7 +10,9 @@ flung 1e6 (and 1e9, past the cell clamp) away. The multi-level NeighbourSearch
 (what the hydro uses) is checked on the two 3D layouts of the scenes (each
 instance compiles five grids); one HashGrid on every layout, including cells
 smaller than the supports (multi-ring reach). Also: bit-identical sums in gather
-order across builds, and ValueError for bad cell sizes.
+order across builds, and ValueError for bad cell sizes. In float32 runs
+(``TAICHI_SPH_PRECISION=f32``) the brute force takes the inputs as float32 holds them,
+and a pair within 2e-6 of its radius may fall either side.
 """
 import numpy as np
 import pytest
@@ -136,39 +138,57 @@ def tools(dim, box=(), kind="search"):
     return _TOOLS[kind, dim, box]
 
 
-def brute_force(x, H, box=(0.0, 0.0, 0.0), symmetric=True):
-    """Neighbour sets and sum |dx| by O(N^2) numpy, minimum image on periodic axes."""
+def _precision():
+    """(band, rtol, atol) of the run's reals: a pair within ``band`` (relative) of its support radius
+    may fall either side of it (float32: the kernel's rounding of r_ij, not numpy's; float64: no
+    band, the sets exactly); a particle's sum |dx| is good to rtol, plus atol max(1, |x_i|) per pair."""
+    return (0.0, 1e-10, 1e-12) if backend.current().real == ti.f64 else (2e-6, 1e-5, 1e-6)
+
+
+def brute_force(x, H, box=(0.0, 0.0, 0.0), symmetric=True, band=0.0):
+    """Neighbour sets, sum |dx| and the pairs within ``band`` (relative) of their radius, by O(N^2)
+    numpy, minimum image on periodic axes."""
     n, dim = x.shape
     d = x[:, None, :] - x[None, :, :]
     for k in range(dim):
         if box[k] > 0:
             d[..., k] -= box[k] * np.round(d[..., k] / box[k])
     r = np.sqrt(np.sum(d * d, axis=-1))
-    mask = r < (np.maximum(H[:, None], H[None, :]) if symmetric else H[:, None])
+    radius = np.maximum(H[:, None], H[None, :]) if symmetric else H[:, None]
+    mask = r < radius
     sets = [np.flatnonzero(mask[i]) for i in range(n)]
     rsum = np.where(mask, r, 0.0).sum(axis=1)
-    return sets, rsum
+    edge = np.abs(r - radius) <= band * radius if band > 0 else np.zeros_like(mask)
+    return sets, rsum, [np.flatnonzero(edge[i]) for i in range(n)]
 
 
 def check_against_brute_force(x, H, box=(), kind="search", symmetric=True, **run):
+    """The gather's sets against brute force on the inputs as the run's reals hold them (in float32,
+    a pair within the precision's band of its radius may be either way)."""
+    real = backend.current().numpy_real
+    x, H = x.astype(real).astype(np.float64), H.astype(real).astype(np.float64)
+    band, rtol, atol = _precision()
     t = tools(x.shape[1], box, kind)
     sets, counts, rsum, _ = t.run(x, H, symmetric=symmetric, **run)
-    ref, rsum_ref = brute_force(x, H, t.box, symmetric)
+    ref, rsum_ref, edge = brute_force(x, H, t.box, symmetric, band)
     n = len(x)
-    ref_counts = np.array([len(s) for s in ref])
-    bad = np.flatnonzero(counts != ref_counts)
-    assert bad.size == 0, (
-        f"{bad.size} particles with wrong neighbour counts, e.g. i={bad[0]}: got {counts[bad[0]]}, "
-        f"expected {ref_counts[bad[0]]} (x={x[bad[0]]}, H={H[bad[0]]})"
-    )
     for i in range(n):
         got = np.sort(sets[i])
         assert len(np.unique(got)) == len(got), f"particle {i} visited a neighbour twice"
-        np.testing.assert_array_equal(got, ref[i], err_msg=f"neighbour set of particle {i}")
+        sure = np.setdiff1d(ref[i], edge[i])
+        missing, extra = np.setdiff1d(sure, got), np.setdiff1d(got, np.union1d(ref[i], edge[i]))
+        assert missing.size == 0 and extra.size == 0, (
+            f"particle {i} (x={x[i]}, H={H[i]}): missed {missing.tolist()}, found beyond its support {extra.tolist()}")
+        if not band:
+            np.testing.assert_array_equal(got, ref[i], err_msg=f"neighbour set of particle {i}")
     # every particle is its own neighbour, and the separations handed to the callback are right
     assert all(i in s for i, s in enumerate(sets))
     assert np.all(t.gather.visited.to_numpy()[:n] >= counts)
-    np.testing.assert_allclose(rsum, rsum_ref, rtol=1e-10, atol=1e-12 * max(1.0, np.abs(x).max()))
+    changed = np.array([np.setxor1d(sets[i], ref[i]).size > 0 for i in range(n)])  # an edge pair either way
+    tol = rtol * np.abs(rsum_ref) + atol * np.maximum(1.0, np.abs(x).max(axis=1)) * counts
+    err = np.abs(rsum - rsum_ref)
+    bad = np.flatnonzero((err > tol) & ~changed)
+    assert bad.size == 0, f"sum |dx| of particle {bad[0]}: {rsum[bad[0]]}, expected {rsum_ref[bad[0]]}"
     return sets, t
 
 
