@@ -442,7 +442,9 @@ def test_target_subset(mode):
         np.testing.assert_array_equal(a[chosen], full_a[chosen])
     else:
         shift = a[chosen] - full_a[chosen]
-        np.testing.assert_allclose(shift, np.broadcast_to(shift[0], shift.shape), rtol=0, atol=1e-12)
+        # the same vector for all, to the rounding of the accelerations in the field's precision
+        ulp = np.finfo(backend.current().numpy_real).eps * np.abs(full_a[chosen]).max()
+        np.testing.assert_allclose(shift, np.broadcast_to(shift[0], shift.shape), rtol=0, atol=max(1e-12, 4 * ulp))
         assert np.abs(shift).max() < 1e-6 * np.abs(full_a).max()
     np.testing.assert_array_equal(p[chosen], full_p[chosen])
     rest = np.setdiff1d(np.arange(n), chosen)
