@@ -9,8 +9,9 @@
   rho_i h_i^d = m_i eta^d.
 
 Each Sod run compiles its own kernels (new fields), so runs are shared between
-tests through module-scoped fixtures. The runtime is f64 (f32 needs another
-process and is not tested here).
+tests through module-scoped fixtures. The runtime's precision is the session's
+(``TAICHI_SPH_PRECISION``, f64 by default); in f32 the round-off bounds widen to
+the reals' rounding (:func:`rounding`).
 """
 import numpy as np
 import pytest
@@ -19,7 +20,12 @@ import taichi_sph as ts
 from taichi_sph import backend
 from taichi_sph.eos.ideal_gas import IdealGas
 
-pytestmark = pytest.mark.skipif(backend.current().precision != "f64", reason="tolerances are for f64")
+
+def rounding(tol: float) -> float:
+    """``tol`` in float64 runs; in float32 runs (``TAICHI_SPH_PRECISION=f32``) at least 1e-5, the
+    reach of the reals' rounding (6e-8 per operation) through a sum or a run."""
+    return tol if backend.current().precision == "f64" else max(tol, 1e-5)
+
 
 SOD_RESOLUTIONS = (100, 200, 400)
 
@@ -48,7 +54,7 @@ def test_sod_conservation(sod_runs):
     cons = summary["conservation"]
     assert cons["mass"] == 0.0
     assert cons["energy"] < 5e-3, cons
-    assert cons["momentum"] < 1e-12, cons
+    assert cons["momentum"] < rounding(1e-12), cons
 
 
 def test_sod_l1_density_converges(sod_runs):
@@ -99,7 +105,7 @@ def test_sod_3d_runs():
         assert np.isfinite(err[key]), err
     assert err["L1_density"] < 0.1, err  # coarse, but not nonsense
     cons = summary["conservation"]
-    assert cons["momentum"] < 1e-10 and cons["energy"] < 5e-3, cons
+    assert cons["momentum"] < rounding(1e-10) and cons["energy"] < 5e-3, cons
     assert "periodic" in summary["modules"]
 
 
@@ -153,7 +159,7 @@ def test_cloud_momentum_conserved(cloud):
     scale = np.sum(np.linalg.norm(ma, axis=1))
     assert scale > 0
     total = np.linalg.norm(ma.sum(axis=0))
-    assert total / scale < 1e-12, total / scale
+    assert total / scale < rounding(1e-12), total / scale
 
 
 def test_cloud_energy_rate_zero(cloud):
@@ -162,7 +168,7 @@ def test_cloud_energy_rate_zero(cloud):
     terms = p["m"] * (np.sum(p["v"] * p["a"], axis=1) + p["dudt"])
     scale = np.sum(np.abs(p["m"] * np.sum(p["v"] * p["a"], axis=1))) + np.sum(np.abs(p["m"] * p["dudt"]))
     assert scale > 0
-    assert abs(terms.sum()) / scale < 1e-10, abs(terms.sum()) / scale
+    assert abs(terms.sum()) / scale < rounding(1e-10), abs(terms.sum()) / scale
     # the viscosity was active (approaching pairs with random velocities): du/dt has both signs' sources
     assert np.any(p["vsig"] > 0)
 
@@ -187,7 +193,7 @@ def test_cloud_density_matches_brute_force(cloud):
     q = np.sqrt(np.sum(d * d, axis=-1)) / h[:, None]
     f = np.where(q < 1, 1 - 1.5 * q**2 + 0.75 * q**3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0))
     rho = np.sum(m[None, :] * f, axis=1) / (np.pi * h**3)
-    np.testing.assert_allclose(p["rho"], rho, rtol=1e-12)
+    np.testing.assert_allclose(p["rho"], rho, rtol=rounding(1e-12))
 
 
 def test_neighbour_list_gives_the_grid_gathers_rates(cloud):
@@ -197,7 +203,8 @@ def test_neighbour_list_gives_the_grid_gathers_rates(cloud):
     _, p = cloud
     _, q = make_cloud(neighbour_list=False)
     for name in ("h", "rho", "omega", "divv", "curlv", "a", "dudt", "vsig"):
-        np.testing.assert_allclose(p[name], q[name], rtol=1e-12, atol=1e-12 * np.abs(q[name]).max(), err_msg=name)
+        np.testing.assert_allclose(p[name], q[name], rtol=rounding(1e-12), atol=rounding(1e-12) * np.abs(q[name]).max(),
+                                   err_msg=name)
     np.testing.assert_array_equal(p["n_ngb"], q["n_ngb"])
 
 
@@ -253,7 +260,8 @@ def test_overflowing_lists_fall_back_to_the_grid(cloud, monkeypatch):
     assert np.all(sim.system.hydro.pairs.count.to_numpy()[:len(q["h"])] == 9)
     _, p = cloud
     for name in ("rho", "a", "dudt"):
-        np.testing.assert_allclose(p[name], q[name], rtol=1e-12, atol=1e-12 * np.abs(q[name]).max(), err_msg=name)
+        np.testing.assert_allclose(p[name], q[name], rtol=rounding(1e-12), atol=rounding(1e-12) * np.abs(q[name]).max(),
+                                   err_msg=name)
 
 
 def _pair_table(p):
@@ -280,11 +288,11 @@ def test_monaghan_courant_matches_brute_force(cloud):
     hij = 0.5 * (p["h"][:, None] + p["h"][None, :])
     mu = np.where(near & (w < 0), hij * w * r / (r * r + 0.01 * hij * hij), 0.0)
     vsig = np.max(-mu, axis=1)
-    np.testing.assert_allclose(p["vsig"], vsig, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(p["vsig"], vsig, rtol=rounding(1e-12), atol=rounding(1e-14))
     sim.system.timestep()
     c = p["cs"]
     dt = np.minimum(0.3 * p["h"] / (c + 1.2 * (c + 2.0 * vsig)), _accel_dt(p))
-    np.testing.assert_allclose(sim.system.p.get("dt_i"), dt, rtol=1e-12)
+    np.testing.assert_allclose(sim.system.p.get("dt_i"), dt, rtol=rounding(1e-12))
 
 
 def test_signal_velocity_courant_matches_brute_force():
@@ -295,10 +303,10 @@ def test_signal_velocity_courant_matches_brute_force():
     c = p["cs"]
     vsig = np.max(np.where(near, c[:, None] + c[None, :] - 3.0 * np.minimum(w, 0.0), 0.0), axis=1)
     assert np.all(vsig > 0)
-    np.testing.assert_allclose(p["vsig"], vsig, rtol=1e-12)
+    np.testing.assert_allclose(p["vsig"], vsig, rtol=rounding(1e-12))
     sim.system.timestep()
     dt = np.minimum(2.0 * 0.2 * 2.0 * p["h"] / vsig, _accel_dt(p))
-    np.testing.assert_allclose(sim.system.p.get("dt_i"), dt, rtol=1e-12)
+    np.testing.assert_allclose(sim.system.p.get("dt_i"), dt, rtol=rounding(1e-12))
 
 
 def test_cloud_rates_deterministic(cloud):
