@@ -1,0 +1,27 @@
+"""tools/bench.py's measuring code runs against the code it measures (smoke tests on a tiny Sedov
+blast; the figures themselves are the tool's output, never asserted)."""
+import math
+
+import taichi_sph as ts
+
+
+def test_hydro_part_measures_a_tiny_blast(load_tool):
+    """The hydro part's pass rates (which time the density and force kernels) give finite figures."""
+    bench = load_tool("bench")
+    (row,) = bench.part_hydro([8], 1)
+    assert row["N"] == 512 and row["pairs"] > 512
+    for key in ("t_step_s", "first_density_pairs_per_s", "later_density_pairs_per_s", "force_pairs_per_s",
+                "density_and_force_pairs_per_s", "particle_updates_per_s", "density_iterations"):
+        assert isinstance(row[key], float) and math.isfinite(row[key]) and row[key] > 0, (key, row[key])
+
+
+def test_density_pass_counter_counts_later_passes(load_tool):
+    """The counter that wraps the density kernel weighs a later pass by the particles it visits: with
+    every h set 30% off its solution, each evaluation takes more than one pass."""
+    bench = load_tool("bench")
+    sim = ts.Simulation.from_scene("sedov", n=8, progress=False)
+    bench._warm(sim, 1)
+    n = sim.system.n
+    sim.system.p.write({"h": 1.3 * sim.system.p.get("h")[:n]}, n)
+    passes = bench._density_iterations(sim, steps=1)
+    assert isinstance(passes, float) and 1.0 < passes < sim.system.hydro.max_iter, passes
