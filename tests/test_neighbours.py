@@ -118,6 +118,7 @@ class Tools:
         self.load(x, H, reach)
         if self.kind == "search":
             self.search.rebuild(self.x, n, self.h, SCALE)
+            self.search.check()
         else:
             self.search.build(self.x, n, float(H.max()) * 1.0001 if cell is None else cell)
         self.gather.symmetric[None] = int(symmetric)
@@ -293,7 +294,7 @@ def test_search_levels_by_need():
     assert t.search.used_levels == t.search.levels
     H_narrow = H_wide[0] * rng.uniform(0.7, 1.3, len(x))  # a factor 1.9: two levels
     check_against_brute_force(x, H_narrow)
-    assert t.search.used_levels == 2, t.search.cells
+    assert t.search.used_levels == 2, t.search.level_reach.to_numpy()
     assert np.array_equal(np.flatnonzero(t.search.count.to_numpy()), [0, 1])
     check_against_brute_force(x, H_wide)
 
@@ -487,6 +488,7 @@ def test_search_support_over_half_periodic_box_raises():
     t.load(x, H)
     with pytest.raises(ValueError, match="half the periodic box"):
         t.search.rebuild(t.x, len(x), t.h, SCALE)
+        t.search.check()
 
 
 def test_search_accepts_supports_up_to_half_the_box():

@@ -221,6 +221,7 @@ class SPHHydro:
     def list_neighbours(self, n: int) -> None:
         """List the neighbours of the particles to be solved, from the grid as it is (:class:`NeighbourList`)."""
         self.overflowed = self.pairs.build(self.grid, n, self.unsolved)
+        self.grid.check()  # the grid's sizing, read after the list's count (the device has finished)
 
     @property
     def grid_fallback(self) -> bool:
@@ -243,6 +244,7 @@ class SPHHydro:
                 break
             if outgrown:
                 self.grid.rebuild(self.p.x, n, self.p.h, self.support)
+                self.grid.check()
                 relist = True
             if stale:
                 relist = True

@@ -78,8 +78,10 @@ class HashGrid:
         self.key_lo = ti.Vector.field(dim, ti.i32, levels)  # cell with linear index 0: lo - 1 (open), 0 (periodic)
         self.stride = ti.Vector.field(dim, ti.i64, levels)  # linear cell index = (c - key_lo) . stride
         self.dense = ti.field(ti.i32, levels)  # 1: the level's box fits the table (no two of its cells share a bucket)
-        self.cells = [0.0] * levels
-        self.used_levels = levels  # the levels the last build binned into (the rest are empty)
+        self._cells = ti.field(ti.f64, levels)  # cell size per level, before the periodic axes' rounding
+        self._used = ti.field(ti.i32, ())  # the levels the last build binned into (the rest are empty)
+        self._error = ti.field(ti.i32, ())  # what the last sizing found wrong (check)
+        self._error_value = ti.field(ti.f64, ())
         self._no_h = None  # stands in for h when every particle goes to level 0
 
     # ------------------------------------------------------------------ build
@@ -92,56 +94,73 @@ class HashGrid:
         its h may grow by that factor before the grid stops holding it; without, every
         particle goes to level 0. ``supports_per_cell`` > 1: cells smaller than the supports they hold.
         """
-        cells = [float(c) for c in np.atleast_1d(cells)]
+        cells = np.atleast_1d(np.asarray(cells, dtype=np.float64))
         if len(cells) != self.levels:
             raise ValueError(f"{len(cells)} cell sizes given for a grid of {self.levels} levels")
-        sizes, ncell = [], []
-        for cell in cells:
-            if not cell > 0 or not math.isfinite(cell):
-                raise ValueError(f"neighbour cell size {cell} must be positive and finite")
-            row_s, row_n = [], []
-            for k in range(self.dim):
-                if self.periodic[k]:
-                    length = self.box_lengths[k]
-                    if cell * supports_per_cell > 0.5 * length * (1 + 1e-12):
-                        raise ValueError(
-                            f"kernel support {cell * supports_per_cell:.4g} exceeds half the periodic box "
-                            f"({length:.4g}) on axis {k}: "
-                            "lower h_max or use more particles across the box")
-                    nc = max(1, int(length // cell))
-                    row_s.append(length / nc)
-                    row_n.append(nc)
-                else:
-                    row_s.append(cell)
-                    row_n.append(0)
-            sizes.append(row_s)
-            ncell.append(row_n)
-        self.cells = cells
-        reach = np.array(cells, dtype=np.float64) * supports_per_cell  # no support in level k exceeds this
-        upper = reach / (scale * headroom)
-        # levels in use: up to the first as large as the last, which takes the rest (a level the size of
-        # an earlier one gets no particle); the table's buckets beyond them are neither cleared nor scanned
-        self.used_levels = 1 + next(k for k in range(self.levels) if cells[k] >= cells[-1])
-        upper[self.used_levels - 1:] = 1e300
-        reals = np.column_stack([np.array(sizes, dtype=np.float64), upper, reach]).astype(self.np_real)
-        self._set_levels(reals, np.array(ncell, dtype=np.int32))
+        self._cells.from_numpy(cells)
+        self._set_levels(scale, headroom, supports_per_cell)
+        self.check()
         if h is None:
             if self._no_h is None:
                 self._no_h = ti.field(self.sorted_pos.dtype, self.capacity)
-            self._bin(x, n, self._no_h, 0, self.used_levels)
+            self._bin(x, n, self._no_h, 0)
         else:
-            self._bin(x, n, h, 1, self.used_levels)
+            self._bin(x, n, h, 1)
+
+    @property
+    def used_levels(self) -> int:
+        """The levels the last build binned into: up to the first as large as the last, which takes
+        every larger support (a level the size of an earlier one gets no particle)."""
+        return int(self._used[None])
+
+    def check(self) -> None:
+        """Raise ValueError for what the last sizing of the levels found wrong (read from the device)."""
+        code = int(self._error[None])
+        if code == 1:
+            raise ValueError(f"neighbour cell size {self._error_value[None]} must be positive and finite")
+        if code:
+            axis = code - 2
+            raise ValueError(
+                f"kernel support {self._error_value[None]:.4g} exceeds half the periodic box "
+                f"({self.box_lengths[axis]:.4g}) on axis {axis}: lower h_max or use more particles across the box")
 
     @ti.kernel
-    def _set_levels(self, reals: ti.types.ndarray(ndim=2), ncell: ti.types.ndarray(ndim=2)):
-        """Per level k: cell size per axis, the largest h it takes, the largest support (reals[k] =
-        sizes, upper, reach) and the cells per periodic axis."""
-        for k in range(self.levels):
+    def _set_levels(self, scale: ti.f64, headroom: ti.f64, supports_per_cell: ti.f64):
+        """Per level k from its cell size ``_cells[k]``: the cell size per axis (a periodic axis: the
+        nearest larger that divides it), the cells per periodic axis, the largest support
+        (``supports_per_cell`` cells) and the largest h it takes (that over ``scale * headroom``; the
+        last level in use: any); the levels in use; ``_error`` as :meth:`check` reads it."""
+        self._error[None] = 0
+        last = self._cells[self.levels - 1]
+        used = self.levels
+        found = 0
+        for k in ti.static(range(self.levels)):
+            cell = self._cells[k]
+            if self._error[None] == 0 and not (cell > 0.0 and cell < 1e300):
+                self._error[None] = 1
+                self._error_value[None] = cell
             for d in ti.static(range(self.dim)):
-                self.cell_size[k][d] = reals[k, d]
-                self.ncell[k][d] = ncell[k, d]
-            self.upper[k] = reals[k, self.dim]
-            self.level_reach[k] = reals[k, self.dim + 1]
+                if ti.static(self.periodic[d]):
+                    length = ti.static(self.box_lengths[d])
+                    if self._error[None] == 0 and cell * supports_per_cell > 0.5 * length * (1 + 1e-12):
+                        self._error[None] = 2 + d
+                        self._error_value[None] = cell * supports_per_cell
+                    nc = ti.max(1, ti.cast(ti.floor(length / cell), ti.i32))
+                    self.cell_size[k][d] = length / nc
+                    self.ncell[k][d] = nc
+                else:
+                    self.cell_size[k][d] = cell
+                    self.ncell[k][d] = 0
+            reach = cell * supports_per_cell  # no support in level k exceeds this
+            self.level_reach[k] = reach
+            self.upper[k] = reach / (scale * headroom)
+            if found == 0 and cell >= last:
+                used = k + 1
+                found = 1
+        for k in ti.static(range(self.levels)):
+            if k >= used - 1:
+                self.upper[k] = 1e300
+        self._used[None] = used
 
     @ti.func
     def cell_of(self, xi, lev):
@@ -193,9 +212,10 @@ class HashGrid:
         return d
 
     @ti.kernel
-    def _bin(self, x: ti.template(), n: ti.i32, h: ti.template(), by_size: ti.i32, used: ti.i32):
-        """Bin, count, prefix-sum and scatter the first n particles into the first ``used`` levels: one
+    def _bin(self, x: ti.template(), n: ti.i32, h: ti.template(), by_size: ti.i32):
+        """Bin, count, prefix-sum and scatter the first n particles into the levels in use: one
         kernel, its loops run one after another (at small N the launches, not the loops, are the cost)."""
+        used = self._used[None]
         n_buckets = used * self.table_size
         for b in range(n_buckets + 1):  # bucket_start[b + 1]: the particles in bucket b, then their running sum
             self.bucket_start[b] = 0
@@ -363,10 +383,10 @@ class NeighbourSearch(HashGrid):
     then scans rows of 5 cells, (2.5 H)^3 around x_i instead of (3 H)^3: measured on the
     31,740-particle impact, the density pass 1.5x faster than with support-sized cells.
 
-    The median and the largest h are found on the device and only those two numbers come to
-    the host: the median as the upper edge of its bin in a histogram of h's float32 bit
-    patterns (their top 16 bits: bins 2^-7 wide in relative terms, counted with integer
-    atomics, so the same bits every run), the largest by an atomic max.
+    The levels are sized on the device, so a rebuild reads nothing back: the median of h as the
+    upper edge of its bin in a histogram of h's float32 bit patterns (their top 16 bits: bins
+    2^-7 wide in relative terms, counted with integer atomics, so the same bits every run), the
+    largest by an atomic max, and the cells from those two.
     """
 
     SUPPORTS_PER_CELL = 2.0
@@ -380,6 +400,8 @@ class NeighbourSearch(HashGrid):
         self._hist_partial = ti.field(ti.i32, scan_blocks(self._KEYS + 1))
         self._h_stats = ti.field(self.sorted_pos.dtype, 2)  # (median bin's upper edge, largest h)
         self._median_key = ti.field(ti.i32, ())
+        periodic = [b for b in self.box_lengths if b > 0]
+        self._half_box = 0.5 * min(periodic) if periodic else math.inf
 
     @ti.kernel
     def _median_and_max(self, h: ti.template(), n: ti.i32):
@@ -402,15 +424,29 @@ class NeighbourSearch(HashGrid):
 
     def rebuild(self, x, n, h, scale, margin=1.05):
         """Bin by support radius H = scale * h (``h`` a field); ``margin`` leaves room for every h to grow
-        (each particle's level holds supports ``margin`` times its own)."""
+        (each particle's level holds supports ``margin`` times its own). Sized on the device, so nothing
+        comes back: :meth:`check` raises what the sizing found wrong (a support over half a periodic
+        box, a non-finite h); call it after the next read from the device."""
         self._median_and_max(h, n)
-        h_median, h_top = (float(v) for v in self._h_stats.to_numpy())
-        periodic = [b for b in self.box_lengths if b > 0]
-        half_box = 0.5 * min(periodic) if periodic else math.inf
-        c0 = scale * h_median * margin
-        top = scale * h_top
-        top = min(top * margin, half_box) if top <= half_box else top * margin  # too large: build() says so
-        supports = [min(c0 * 2**k, top) for k in range(self.levels - 1)] + [max(top, c0)]
+        self._size_from_h(scale, margin)
         self.scale = scale
-        self.build(x, n, [c / self.SUPPORTS_PER_CELL for c in supports], h, scale, self.SUPPORTS_PER_CELL, margin)
+        self._set_levels(scale, margin, self.SUPPORTS_PER_CELL)
+        self._bin(x, n, h, 1)
 
+    @ti.kernel
+    def _size_from_h(self, scale: ti.f64, margin: ti.f64):
+        """``_cells`` from ``_h_stats``: level k holds supports up to min(2^k c_0, top), the last
+        max(top, c_0), with c_0 = scale * median * margin and top = scale * max h * margin (at most
+        half a periodic box, unless the largest support is already over it: :meth:`check` says so)."""
+        c0 = scale * ti.cast(self._h_stats[0], ti.f64) * margin
+        top = scale * ti.cast(self._h_stats[1], ti.f64)
+        if ti.static(math.isfinite(self._half_box)):
+            if top <= self._half_box:
+                top = ti.min(top * margin, self._half_box)
+            else:
+                top = top * margin
+        else:
+            top = top * margin
+        for k in ti.static(range(self.levels - 1)):
+            self._cells[k] = ti.min(c0 * 2.0**k, top) / self.SUPPORTS_PER_CELL
+        self._cells[self.levels - 1] = ti.max(top, c0) / self.SUPPORTS_PER_CELL
