@@ -395,7 +395,6 @@ class NeighbourSearch(HashGrid):
 
     def __init__(self, capacity, dim, box=(0.0, 0.0, 0.0), levels=5):
         super().__init__(capacity, dim, box, levels=levels)
-        self.scale = 1.0
         self._hist = ti.field(ti.i32, self._KEYS + 1)  # hist[k + 1]: particles in bin k, then the running sum
         self._hist_partial = ti.field(ti.i32, scan_blocks(self._KEYS + 1))
         self._h_stats = ti.field(self.sorted_pos.dtype, 2)  # (median bin's upper edge, largest h)
@@ -429,7 +428,6 @@ class NeighbourSearch(HashGrid):
         box, a non-finite h); call it after the next read from the device."""
         self._median_and_max(h, n)
         self._size_from_h(scale, margin)
-        self.scale = scale
         self._set_levels(scale, margin, self.SUPPORTS_PER_CELL)
         self._bin(x, n, h, 1)
 

@@ -11,9 +11,9 @@ neighbour, and its gather is scalar code with a branch per candidate.
 
 The list holds for particle i while h_i <= skin * h_i(build) (:meth:`holds`) and i's neighbours
 fitted its slots (:meth:`build` counts those that did not, for the caller to gather from the grid).
-A particle whose h leaves the skin is marked (:meth:`mark`) and listed again (:meth:`relist_marked`). A pass that needs every
-pair within max(H_i, H_j), as the forces do, needs every list built at the current h and within the
-grid's bounds.
+A particle whose h leaves the skin is marked (:meth:`mark`) and listed again (:meth:`relist_marked`).
+A pass that needs every pair within max(H_i, H_j), as the forces do, needs every list built at the
+current h and within the grid's bounds.
 """
 import taichi as ti
 
