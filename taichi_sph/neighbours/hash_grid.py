@@ -437,14 +437,11 @@ class NeighbourSearch(HashGrid):
         max(top, c_0), with c_0 = scale * median * margin and top = scale * max h * margin (at most
         half a periodic box, unless the largest support is already over it: :meth:`check` says so)."""
         c0 = scale * ti.cast(self._h_stats[0], ti.f64) * margin
-        top = scale * ti.cast(self._h_stats[1], ti.f64)
+        largest = scale * ti.cast(self._h_stats[1], ti.f64)
+        top = largest * margin
         if ti.static(math.isfinite(self._half_box)):
-            if top <= self._half_box:
-                top = ti.min(top * margin, self._half_box)
-            else:
-                top = top * margin
-        else:
-            top = top * margin
+            if largest <= self._half_box:
+                top = ti.min(top, self._half_box)
         for k in ti.static(range(self.levels - 1)):
             self._cells[k] = ti.min(c0 * 2.0**k, top) / self.SUPPORTS_PER_CELL
         self._cells[self.levels - 1] = ti.max(top, c0) / self.SUPPORTS_PER_CELL
