@@ -63,7 +63,7 @@ FIELD_SPECS = {
         FieldSpec("dv_owed", True, doc="pair kicks received during the step, paid at its end (individual time steps)"),
         FieldSpec("du_owed", doc="the same for u"),
         FieldSpec("dx_owed", True, doc="the displacement the owed kicks would have made by the step's end"),
-        FieldSpec("a_grav", True, doc="gravity at the particle's last evaluation; after its kicks, the far part (individual steps)"),
+        FieldSpec("a_grav", True, doc="individual steps: all gravity at a block's boundary, inside a block its frozen far part"),
     )
 }
 

@@ -107,19 +107,22 @@ class System:
         return self.p.n
 
     # ------------------------------------------------------------------ rates
-    def rates(self, potential: bool = False) -> None:
+    def rates(self, potential: bool = False, gravity: bool = True) -> None:
         """Accelerations (and du/dt) at the current state: of every particle, or, when the store
         has an ``active`` field (individual time steps), of the active ones (the others keep theirs).
         ``potential``: when every particle is a target, the same gravity pass also writes the potential
         (``pot``), which :meth:`potential` then returns until the next call: for an integrator whose
-        step ends on an output with this call, the positions final."""
+        step ends on an output with this call, the positions final. ``gravity=False`` (individual time
+        steps): no gravity pass; each active particle's ``a_grav`` is added as it stands."""
         n = self.p.n
         if self.hydro_on:
             self.hydro.rates(n)
         else:
             self.p.a.fill(0.0)
         pot = None
-        if self.gravity_on:
+        if self.gravity_on and not gravity:  # the active particles' a_grav kept (individual steps' frozen far part)
+            self._add_gravity(n)
+        elif self.gravity_on:
             n_active = n if self._active_list is None else self._list_active(n)
             pot = self.p.pot if potential and n_active == n else None
             if self._active_list is None:  # all: the direct sum's own order (and its exact momentum in mixed precision)

@@ -346,21 +346,27 @@ def test_every_integrator_that_starts_its_own_way_resumes_its_own_way():
             assert c.resume is not Integrator.resume, c.__name__
 
 
-@pytest.mark.parametrize("integrator,timestep", [("rkf12", "global"), ("rkf45", "global"), ("pc", "global"),
-                                                ("auto", "global"), ("leapfrog", "individual")])
-def test_every_integrator_resumes_bit_identically(integrator, timestep, tmp_path):
+@pytest.mark.parametrize("integrator,timestep,scene", [("rkf12", "global", "sedov"), ("rkf45", "global", "sedov"),
+                                                      ("pc", "global", "sedov"), ("auto", "global", "sedov"),
+                                                      ("leapfrog", "individual", "sedov"),
+                                                      ("leapfrog", "individual", "evrard")])
+def test_every_integrator_resumes_bit_identically(integrator, timestep, scene, tmp_path):
     """A hydro run (sedov, 12^3) stopped at step 6 and resumed from its checkpoint ends bit-identical
     to an uninterrupted run, for the adaptive and predictor-corrector integrators too (their error
     scales are deterministic sums: taichi_sph.reduce) and for individual time steps (the bins, ticks
     and kick state are particle fields; the block is the integrator's state). The resume gets a new
     integrator object, so nothing but the checkpoint carries its state: with global steps on the same
     System, every particle field scrambled (its compiled kernels kept: fast); with the bins, which add
-    particle fields, in a new Simulation. Fresh processes resume in (b)."""
+    particle fields, in a new Simulation; with gravity (evrard) the interruption falls inside a block,
+    where each particle's far gravity is frozen state. Fresh processes resume in (b)."""
     if backend.current().arch != "cpu":
         pytest.skip("bit-identical restarts are promised on the CPU backend")
-    params = {**PARAMS, "t_end": "0.02", "integrator": integrator, "rtol": "1e-4", "timestep": timestep}
+    span = {"sedov": "0.02", "evrard": "0.3"}[scene]
+    params = {**PARAMS, "t_end": span, "integrator": integrator, "timestep": timestep}
+    if integrator != "leapfrog":
+        params["rtol"] = "1e-4"
     ref_out = tmp_path / "ref"
-    sim = ts.Simulation.from_scene("sedov", progress=False, **params)
+    sim = ts.Simulation.from_scene(scene, progress=False, **params)
     initial = sim.particles()
     sim.run(out=ref_out, checkpoint_every=3)
     ref = {"particles": sim.particles(), "snapshots": snapshot_data(ref_out),
@@ -370,21 +376,26 @@ def test_every_integrator_resumes_bit_identically(integrator, timestep, tmp_path
     sim.reset(initial)  # the interrupted run: the same start (tests/test_api.py), kernels kept
     orig = sim.integrator.step
 
+    stopped_at_tick = []
+
     def step(dt_max):
         dt = orig(dt_max)
-        if sim.integrator.accepted == 6:
+        mid_block = timestep == "global" or sim.integrator.tick != 0
+        if sim.integrator.accepted >= 6 and mid_block and not stopped_at_tick:  # bins: inside a block
+            stopped_at_tick.append(getattr(sim.integrator, "tick", None))
             sim.request_stop()
         return dt
 
     sim.integrator.step = step
     with pytest.raises(RunInterrupted):
         sim.run(out=out, checkpoint_every=3)
+    assert stopped_at_tick
     if timestep == "global":
         resumed = sim
         scramble(resumed)
         resumed.integrator = make_integrator(integrator, resumed.system)
     else:
-        resumed = ts.Simulation.from_scene("sedov", progress=False, **params)
+        resumed = ts.Simulation.from_scene(scene, progress=False, **params)
     resumed.run(out=out, checkpoint_every=3, resume=True)
     assert_same_particles(resumed, ref)
     assert_same_snapshots(out, ref)

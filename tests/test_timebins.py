@@ -34,13 +34,14 @@ def test_pair_kicks_conserve_momentum_to_round_off():
     assert summary["conservation"]["energy"] < 1e-3  # measured 3.3e-4 (the per-particle scheme: 1.1e-3)
 
 
-def test_far_gravity_keeps_angular_momentum_close():
-    """Near gravity is accounted by pairs, far gravity kicked per particle: on the stirred Evrard collapse
-    angular momentum measured 5.2e-7 (per-particle kicks: 1.3e-5), momentum 3.0e-5 (2.1e-4)."""
+def test_far_gravity_on_the_block_conserves_momentum():
+    """Near gravity is accounted by pairs, far gravity kicked on the block (every particle at once): on the
+    stirred Evrard collapse momentum measured 4.6e-15 and angular momentum 7.8e-8 (far gravity kicked per
+    particle: 3.0e-5 and 4.0e-7; per-particle kicks of everything: 2.1e-4 and 1.3e-5)."""
     sim, summary = _run_stirred("evrard", n=12, t_end=0.3)
     assert len(summary["counters"]["updates_per_bin"]) >= 2
-    assert summary["conservation"]["angular_momentum"] < 3e-6
-    assert summary["conservation"]["momentum"] < 1e-4
+    assert summary["conservation"]["momentum"] < 1e-12
+    assert summary["conservation"]["angular_momentum"] < 5e-7
 
 
 @pytest.fixture(scope="module")

@@ -4,34 +4,47 @@ The scheme of Gadget-2 (Springel 2005, MNRAS 364, 1105, sec. 4) and SWIFT (Schal
 2024, MNRAS 530, 2378, sec. 6.1). Time runs in *blocks* of length Delta, each cut into
 2^K_MAX ticks; particle i takes steps of Delta / 2^k_i (its bin k_i), the largest power-of-two
 fraction of Delta below its own Courant and acceleration limits (System.timestep); Delta is the
-largest particle limit, at most the time to the next output. (Delta as the smallest limit times a
+largest particle limit, at most the time to the next output and, with gravity, at most every
+particle's acceleration limit with its gravity alone (below). (Delta as the smallest limit times a
 power of two, so the finest bin fits it exactly, made shorter blocks and cost more updates.) A step
 starts only at a tick that is a multiple of its length, so the bins stay synchronised and every
 particle ends the block together (outputs fall on block ends: Delta <= the time to the next one).
 
+The forces are split in two, as a multiple-time-step integrator splits them (RESPA: Tuckerman,
+Berne & Martyna 1992, J. Chem. Phys. 97, 1990; Gadget-2's long-range force on its own, longer step:
+Springel 2005, sec. 4):
+
+* *far gravity* (all gravity less the near pairs' share, which tapers to 0 at the hydro support) is
+  kicked on the block: half-kicks a_far Delta / 2 of every particle at the block's start and end,
+  from one direct sum over all particles there. Every particle is kicked at the same time with its
+  pairwise, central forces, so far gravity conserves momentum and angular momentum exactly, and a
+  sub-step inside the block computes no gravity (a_far is frozen for the block);
+* *inner forces* (hydro and near gravity) are kicked at each particle's own steps.
+
 One call of :meth:`step` advances to the next tick at which some particle's step ends:
 
 * drift: every particle, x += v^{1/2} delta; v, u, h, rho of every particle are predicted
-  (v += a delta, u += du/dt delta, h and rho by div v), so inactive neighbours are seen at the
-  current time;
-* the *active* particles (their step ends now) get density, EOS, hydro forces and gravity
-  (gravity from all particles onto the active ones); the others keep a, du/dt; new bins;
-* kicks. Each active particle gets the classic per-particle KDK kicks, closing and opening
-  half-kicks a L/2 (L its step; Phantom's KDK, Price et al. 2018 eqs. 68-71, per particle), so a
-  particle moves with the balance of all its forces (pressure against gravity in a planet). On
-  top of that, the pairs within the hydro support (hydro terms and the near part of gravity) are
-  accounted as *pairs*: a pair (i, j) has an event whenever one of the two is active, and at each
-  event both members are owed the pair's terms times the same weights, (t - t_prev)/2 closing and
-  (t_next - t)/2 opening (t_prev the later of the two steps' starts, t_next the earlier of their
-  ends). A particle is paid what it is owed at the end of its own step, less what its classic kicks
-  already gave it, and moved by the displacement those kicks would have made since they were owed.
-  So by the end of every step each particle has received exactly its pairs' impulses, each pair
-  equal and opposite and along r_ij: the near forces conserve momentum to round-off, and angular
-  momentum nearly (its partners saw the particle where it was, not where the owed kicks would have
-  put it); the classic scheme loses both through the pairs whose members are kicked at different
-  times. Paying immediately instead (the textbook pair scheme) splits a planet's
+  (v += a delta with a the inner forces plus the block's far gravity, u += du/dt delta, h and rho by
+  div v), so inactive neighbours are seen at the current time;
+* the *active* particles (their step ends now) get density, EOS and hydro forces; at the block's end
+  (every particle active) gravity too; the others keep a, du/dt; new bins;
+* kicks. Each active particle gets the classic per-particle KDK kicks of its inner forces, closing and
+  opening half-kicks L/2 (L its step; Phantom's KDK, Price et al. 2018 eqs. 68-71, per particle), so a
+  particle moves with the balance of its forces. On top of that, the pairs within the hydro support
+  (hydro terms and the near part of gravity) are accounted as *pairs*: a pair (i, j) has an event
+  whenever one of the two is active, and at each event both members are owed the pair's terms times
+  the same weights, (t - t_prev)/2 closing and (t_next - t)/2 opening (t_prev the later of the two
+  steps' starts, t_next the earlier of their ends). A particle is paid what it is owed at the end of
+  its own step, less what its classic kicks already gave it, and moved by the displacement those kicks
+  would have made since they were owed. So by the end of every step each particle has received exactly
+  its pairs' impulses, each pair equal and opposite and along r_ij: the near forces conserve momentum
+  to round-off, and angular momentum nearly (its partners saw the particle where it was, not where the
+  owed kicks would have put it); the classic scheme loses both through the pairs whose members are
+  kicked at different times. Paying immediately instead (the textbook pair scheme) splits a planet's
   balanced forces in time and drifts its energy (benz1986: 1.1e-2 over 24 h against 1.5e-3).
-  Far gravity (a_grav minus the near pairs, tapered to 0 at the support) stays per particle.
+
+The particle's velocity ``v`` is kept at its time (far gravity acted for the time since the block's
+start); the kicks carry the velocity with the block's far opening kick (``v_half`` during a step).
 
 Time-step limiter: a particle's step is at most ``Physics.timestep_limiter`` = 2^l (default 4, l = 2)
 times its neighbours' (Saitoh & Makino 2009, ApJ 697, L99): a new bin is no coarser than the finest
@@ -42,10 +55,9 @@ ends (the near pairs' share is owed back: their impulses are paid in full). Thei
 impulses assumed the planned interval: at the wake-up, every pair whose next event moves earlier gives
 back the excess (the pair's terms now times half the ticks cut), on both members alike.
 
-With every particle in bin 0 this is the global KDK step (to round-off). Far gravity between
-particles in different bins is still kicked at each member's own steps, so momentum is not conserved
-exactly (the error is second order in the step and small, since far forces change slowly); energy,
-momentum and angular momentum are measured as in every run.
+With every particle in bin 0 this is the global KDK step (to round-off). Momentum is conserved to
+round-off; angular momentum nearly (the near pairs, above); energy, momentum and angular momentum are
+measured as in every run.
 """
 import math
 
@@ -81,12 +93,14 @@ class LeapfrogBins(Leapfrog):
         self.block = 0.0  # the current block's length Delta (time units)
         self.block_to_output = False
         self.substeps = 0
+        self.blocks = 0  # blocks ended: with gravity, the all-particle gravity sums
         self.updates = 0  # particle updates (active particles summed over sub-steps)
         self.bin_updates = [0] * (K_MAX + 1)
         self._tick_min = ti.field(ti.i32, ())
         self.woken = 0  # steps cut short by the limiter
         self._bin_count = ti.field(ti.i32, K_MAX + 2)  # active particles per bin; [K_MAX + 1]: woken
         self._deepest = ti.field(ti.i32, ())
+        self._limit_min = ti.field(ti.f64, ())
 
     # ---------------------------------------------------------------- kernels
     @ti.func
@@ -247,8 +261,8 @@ class LeapfrogBins(Leapfrog):
     @ti.kernel
     def _apply_kicks(self, n: ti.i32, tick: ti.i32, close_dt: ti.f64, open_dt: ti.f64):
         """Closing and opening kicks (tick lengths close_dt, open_dt: the block's, or 0 for none): the
-        pair kicks of :meth:`_pair_kicks` and the per-particle gravity kicks of the active particles,
-        whose new steps start now."""
+        pair kicks of :meth:`_pair_kicks`, the classic kicks of the active particles' inner forces (their
+        new steps start now) and, at the block's start and end, every particle's far-gravity kick."""
         d = ti.static(self.system.dim)
         for i in range(n):
             active = self.p.active[i]
@@ -260,22 +274,38 @@ class LeapfrogBins(Leapfrog):
                     dv_c[c] = k[c] * close_dt
                     dv_o[c] = k[d + 1 + c] * open_dt
                 if active:
-                    far = ti.Vector.zero(ti.f64, d)  # gravity beyond the near pairs: kicked per particle
+                    a = ti.cast(self.p.a[i], ti.f64)
+                    g = ti.Vector.zero(ti.f64, d)  # a_grav: all gravity at a block's boundary, else the block's far part
+                    near = ti.Vector.zero(ti.f64, d)
                     if ti.static(self.gravity):
-                        far = ti.cast(self.p.a_grav[i], ti.f64)
+                        g = ti.cast(self.p.a_grav[i], ti.f64)
                         for c in ti.static(range(d)):
-                            far[c] -= k[2 * d + 2 + c]
-                        if open_dt > 0.0:  # kept for a woken particle's correction (a block's end keeps the total)
-                            self.p.a_grav[i] = ti.cast(far, self.p.real)
+                            near[c] = k[2 * d + 2 + c]
+                    inner = a - g + near  # hydro and near gravity: kicked at the particle's own steps
+                    far = g - near  # (at a block's boundary) gravity beyond the near pairs: kicked on the block
+                    tick_dt = ti.max(close_dt, open_dt)
+                    half_block = 0.5 * (1 << K_MAX) * tick_dt
+                    since = tick * tick_dt  # time since the block's start
                     half_o = 0.5 * (self.p.tick_end[i] - tick) * open_dt
-                    if close_dt > 0.0:  # (at a block's start the velocity is already synchronised)
-                        half_c = 0.5 * (tick - self.p.tick_start[i]) * close_dt
-                        self.p.v[i] = self.p.v_half[i] + dv_c + self.p.dv_owed[i] + half_c * far
+                    if tick == (1 << K_MAX):  # the block's end: the far kick closes with the far gravity now
+                        self.p.v[i] = self.p.v_half[i] + dv_c + self.p.dv_owed[i] + half_block * far
                         if ti.static(self.energy):
                             self.p.u[i] = self.p.u_half[i] + k[d] * close_dt + self.p.du_owed[i]
-                    a = ti.cast(self.p.a[i], ti.f64)
-                    self.p.v_half[i] = self.p.v[i] + half_o * a  # the classic opening kick: a L_new / 2
-                    self.p.dv_owed[i] = dv_o - half_o * (a - far)  # the pairs' own opening, less what was paid
+                    else:  # (the block's end keeps a and a_grav: the next block's start reads them)
+                        v_kdk = self.p.v[i]  # the velocity the kicks carry: with the far opening kick
+                        if tick == 0:  # the far opening kick, and the far gravity frozen for the block
+                            g = far
+                            v_kdk += half_block * far
+                        else:
+                            v_kdk = self.p.v_half[i] + dv_c + self.p.dv_owed[i]
+                            if ti.static(self.energy):
+                                self.p.u[i] = self.p.u_half[i] + k[d] * close_dt + self.p.du_owed[i]
+                        self.p.v[i] = v_kdk - (half_block - since) * g  # the velocity now: far gravity acted for `since`
+                        self.p.v_half[i] = v_kdk + half_o * inner  # the classic opening kick: L_new / 2
+                        self.p.a[i] = ti.cast(inner + g, self.p.real)  # the drift's predictions see every force
+                        if ti.static(self.gravity):
+                            self.p.a_grav[i] = ti.cast(g, self.p.real)
+                    self.p.dv_owed[i] = dv_o - half_o * inner  # the pairs' own opening, less what was paid
                     self.p.dx_owed[i] = self.p.dv_owed[i] * ((self.p.tick_end[i] - tick) * open_dt)
                     if ti.static(self.energy):
                         self.p.u_half[i] = self.p.u[i] + half_o * self.p.dudt[i]
@@ -305,8 +335,8 @@ class LeapfrogBins(Leapfrog):
     @ti.kernel
     def _drift(self, n: ti.i32, tick_next: ti.i32, delta: ti.f64, tick_dt: ti.f64):
         """Drift all by delta; flag the particles whose step ends at tick_next and count them per bin;
-        correct the gravity kick and drift of a woken particle to its shortened step (before its
-        a_grav is replaced; its pairs are corrected in :meth:`_pair_kicks`)."""
+        correct the classic kick and drift of a woken particle to its shortened step (its pairs are
+        corrected in :meth:`_pair_kicks`)."""
         for k in range(K_MAX + 2):
             self._bin_count[k] = 0
         for i in range(n):
@@ -326,18 +356,27 @@ class LeapfrogBins(Leapfrog):
                 if done < planned:  # woken: the opening kick assumed the planned step
                     ti.atomic_add(self._bin_count[K_MAX + 1], 1)
                     cut = 0.5 * (planned - done) * tick_dt
-                    self.p.v_half[i] -= cut * self.p.a[i]
-                    self.p.x[i] -= (cut * done * tick_dt) * self.p.a[i]
-                    near = self.p.a[i]  # the pairs' share is owed back (their kicks are paid in full)
+                    inner = self.p.a[i]  # the classic kick's forces; owed back (their pairs are paid in full)
                     if ti.static(self.gravity):
-                        near -= self.p.a_grav[i]
-                    self.p.dv_owed[i] += cut * near
-                    self.p.dx_owed[i] += (cut * done * tick_dt) * near
+                        inner -= self.p.a_grav[i]
+                    self.p.v_half[i] -= cut * inner
+                    self.p.x[i] -= (cut * done * tick_dt) * inner
+                    self.p.dv_owed[i] += cut * inner
+                    self.p.dx_owed[i] += (cut * done * tick_dt) * inner
                     if ti.static(self.energy):
                         self.p.u_half[i] -= cut * self.p.dudt[i]
                         self.p.du_owed[i] += cut * self.p.dudt[i]
                 self.p.x[i] += self.p.dx_owed[i]  # where the owed kicks would have taken it
                 self.p.dx_owed[i] = ti.Vector.zero(self.p.real, self.system.dim)
+
+    @ti.kernel
+    def _gravity_limit(self, n: ti.i32, accel: ti.f64) -> ti.f64:
+        """min over particles of accel sqrt(h / |a_grav|) (a_grav: all gravity, at a block's boundary)."""
+        self._limit_min[None] = 1e30
+        for i in range(n):
+            g = ti.cast(self.p.a_grav[i], ti.f64).norm()
+            ti.atomic_min(self._limit_min[None], accel * ti.sqrt(ti.cast(self.p.h[i], ti.f64) / (g + 1e-30)))
+        return self._limit_min[None]
 
     @ti.kernel
     def _deepest_bin(self, n: ti.i32) -> ti.i32:
@@ -353,6 +392,8 @@ class LeapfrogBins(Leapfrog):
         if not (dt_lo > 0 and math.isfinite(dt_lo) and dt_max > 0):
             raise RunFailure(f"no usable time step: particle limits {dt_lo:.3e} .. {dt_hi:.3e}, time left {dt_max:.3e}")
         block = min(dt_max, self.system.physics.dt_max, dt_hi, dt_lo * 2.0 ** (K_MAX - HEADROOM))
+        if self.gravity:  # the far kicks' step: every particle's acceleration limit with its gravity alone
+            block = min(block, float(self._gravity_limit(self.system.n, self.system.physics.accel_factor)))
         self.block = block
         self.block_to_output = block == dt_max  # its end is the caller's time limit (an output)
         n = self.system.n
@@ -370,7 +411,8 @@ class LeapfrogBins(Leapfrog):
         nxt = int(self._next_tick(n))
         delta = (nxt - self.tick) * tick_dt
         self._drift(n, nxt, delta, tick_dt)
-        self.system.rates(potential=nxt == 1 << K_MAX and self.block_to_output)  # all active: an output's
+        ends = nxt == 1 << K_MAX  # all active; gravity only then (inside a block the far part is frozen)
+        self.system.rates(potential=ends and self.block_to_output, gravity=ends)
         counts = self._bin_count.to_numpy()
         self.bin_updates = [a + int(b) for a, b in zip(self.bin_updates, counts[: K_MAX + 1])]
         self.updates += int(counts[: K_MAX + 1].sum())
@@ -378,9 +420,10 @@ class LeapfrogBins(Leapfrog):
         self.substeps += 1
         self.accepted += 1
         self.system.timestep()  # every particle's own limit, dt_i
-        if nxt == 1 << K_MAX:  # the block's end: all synchronised (the next block's opening kicks in _start_block)
+        if ends:  # the block's end: all synchronised (the next block's opening kicks in _start_block)
             self._kick_pairs(n, nxt, tick_dt, 0.0)
             self.tick = 0
+            self.blocks += 1
             if self.block_to_output:  # the exact time left, not the sum of the sub-steps' round-off
                 delta = dt_max
         else:
@@ -404,6 +447,7 @@ class LeapfrogBins(Leapfrog):
         out.update({
             "timestep": "individual",
             "substeps": self.substeps,
+            "blocks": self.blocks,
             "particle_updates": self.updates,
             "all_active_updates": n * self.substeps,
             "update_fraction": self.updates / (n * self.substeps) if self.substeps else None,
@@ -414,7 +458,7 @@ class LeapfrogBins(Leapfrog):
 
     def state(self) -> dict:
         return {**super().state(), "tick": self.tick, "block": self.block, "block_to_output": self.block_to_output,
-                "substeps": self.substeps,
+                "substeps": self.substeps, "blocks": self.blocks,
                 "updates": self.updates, "bin_updates": list(self.bin_updates), "woken": self.woken}
 
     def restore(self, state: dict) -> None:
@@ -423,6 +467,7 @@ class LeapfrogBins(Leapfrog):
         self.block = float(state["block"])
         self.block_to_output = bool(state["block_to_output"])
         self.substeps = int(state["substeps"])
+        self.blocks = int(state["blocks"])
         self.updates = int(state["updates"])
         self.bin_updates = [int(c) for c in state["bin_updates"]]
         self.woken = int(state["woken"])
