@@ -31,17 +31,18 @@ def test_pair_kicks_conserve_momentum_to_round_off():
     sim, summary = _run_stirred("sedov", n=10, t_end=0.02)
     assert len(summary["counters"]["updates_per_bin"]) >= 3
     assert summary["conservation"]["momentum"] < 1e-12  # measured 2.6e-14
-    assert summary["conservation"]["energy"] < 1e-3  # measured 3.3e-4 (the per-particle scheme: 1.1e-3)
+    assert summary["conservation"]["energy"] < 1e-3  # measured 2.4e-4 (the per-particle scheme: 1.1e-3)
 
 
-def test_far_gravity_on_the_block_conserves_momentum():
-    """Near gravity is accounted by pairs, far gravity kicked on the block (every particle at once): on the
-    stirred Evrard collapse momentum measured 4.6e-15 and angular momentum 7.8e-8 (far gravity kicked per
-    particle: 3.0e-5 and 4.0e-7; per-particle kicks of everything: 2.1e-4 and 1.3e-5)."""
-    sim, summary = _run_stirred("evrard", n=12, t_end=0.3)
+def test_far_gravity_on_the_block_and_shifted_pairs_conserve_momentum_and_angular_momentum():
+    """Near gravity is accounted by pairs, far gravity kicked on the block (every particle at once), the pair
+    terms turned along the shifted separation: on the stirred Evrard collapse with gravity in f64 momentum
+    measured 2.0e-14 and angular momentum 5.6e-16 (pair terms along x_i - x_j: 7.5e-8; far gravity kicked
+    per particle: 3.0e-5 and 4.0e-7 in mixed precision; per-particle kicks of everything: 2.1e-4, 1.3e-5)."""
+    sim, summary = _run_stirred("evrard", n=12, t_end=0.3, gravity_precision="f64")
     assert len(summary["counters"]["updates_per_bin"]) >= 2
     assert summary["conservation"]["momentum"] < 1e-12
-    assert summary["conservation"]["angular_momentum"] < 5e-7
+    assert summary["conservation"]["angular_momentum"] < 1e-12
 
 
 @pytest.fixture(scope="module")

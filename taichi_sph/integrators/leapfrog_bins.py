@@ -37,11 +37,19 @@ One call of :meth:`step` advances to the next tick at which some particle's step
   steps' starts, t_next the earlier of their ends). A particle is paid what it is owed at the end of
   its own step, less what its classic kicks already gave it, and moved by the displacement those kicks
   would have made since they were owed. So by the end of every step each particle has received exactly
-  its pairs' impulses, each pair equal and opposite and along r_ij: the near forces conserve momentum
-  to round-off, and angular momentum nearly (its partners saw the particle where it was, not where the
-  owed kicks would have put it); the classic scheme loses both through the pairs whose members are
-  kicked at different times. Paying immediately instead (the textbook pair scheme) splits a planet's
-  balanced forces in time and drifts its energy (benz1986: 1.1e-2 over 24 h against 1.5e-3).
+  its pairs' impulses, each pair equal and opposite; the classic scheme loses momentum and angular
+  momentum through the pairs whose members are kicked at different times. Paying immediately instead
+  (the textbook pair scheme) splits a planet's balanced forces in time and drifts its energy (benz1986:
+  1.1e-2 over 24 h against 1.5e-3).
+
+  Where a particle is paid late, its impulses count for angular momentum where the owed kicks would
+  have put it: at x + s, s its *shift*, the displacement its owed kicks have made so far (paid at its
+  step's end, s = dx_owed - dv_owed (t_end - t)). So a pair's terms, central, are formed at the
+  members' positions and turned to act along the separation of x + s (their magnitude kept): each
+  impulse is then along the line between the two places it counts at, and the near forces conserve
+  angular momentum to round-off as well (benz1986, 24 h: 5e-8 against 4.5e-4 with the terms along
+  x_i - x_j, at no cost in energy: 4.7e-4). Drifting the particles by their shifts instead moves them
+  with the pair timing and drifts the energy as paying immediately does (6.5e-3).
 
 The particle's velocity ``v`` is kept at its time (far gravity acted for the time since the block's
 start); the kicks carry the velocity with the block's far opening kick (``v_half`` during a step).
@@ -55,9 +63,9 @@ ends (the near pairs' share is owed back: their impulses are paid in full). Thei
 impulses assumed the planned interval: at the wake-up, every pair whose next event moves earlier gives
 back the excess (the pair's terms now times half the ticks cut), on both members alike.
 
-With every particle in bin 0 this is the global KDK step (to round-off). Momentum is conserved to
-round-off; angular momentum nearly (the near pairs, above); energy, momentum and angular momentum are
-measured as in every run.
+With every particle in bin 0 this is the global KDK step (to round-off). Momentum and angular momentum
+are conserved to round-off (with gravity in f64: in mixed precision to its float32 pair forces); energy,
+momentum and angular momentum are measured as in every run.
 """
 import math
 
@@ -89,6 +97,7 @@ class LeapfrogBins(Leapfrog):
         self._pair_sums = ti.Vector.field(3 * d + 2, ti.f64, system.p.capacity)  # one step's pair kicks (see _pair_kicks)
         self._beside = ti.field(ti.i32, system.p.capacity)  # 1: an inactive particle with a pair event now
         self._end_before = ti.field(ti.i32, system.p.capacity)  # tick_end before this tick's wake-ups
+        self._shift = ti.Vector.field(d, ti.f64, system.p.capacity)  # displacement its owed kicks made so far
         self.tick = 0  # ticks of the current block done; 0: at a block boundary (synchronised)
         self.block = 0.0  # the current block's length Delta (time units)
         self.block_to_output = False
@@ -177,16 +186,24 @@ class LeapfrogBins(Leapfrog):
         in the support), and ``weight`` times the near gravity added to its sum in ``acc`` (see _pair_kick_work)."""
         d = ti.static(self.system.dim)
         f = self.system.hydro.pair_force(i, j, dx, r2)
+        r = ti.sqrt(ti.cast(r2, ti.f64))
+        # the terms act along the pair's separation with the owed displacements (the ideal one)
+        dxe = ti.cast(dx, ti.f64) + self._shift[i] - self._shift[j]
+        er = dxe * ti.rsqrt(ti.max(dxe.dot(dxe), 1e-24 * r * r))
+        along = ti.f64(0.0)  # the terms' component along dx (they are central)
+        for k in ti.static(range(d)):
+            along += ti.cast(f[k], ti.f64) * ti.cast(dx[k], ti.f64) / r
         if ti.static(self.gravity):
-            r = ti.sqrt(ti.cast(r2, ti.f64))
             hi = ti.cast(self.p.h[i], ti.f64)
             hj = ti.cast(self.p.h[j], ti.f64)
             g, _ = self.system.gravity.softening.pair(r, 1.0 / r, 2.0 / (hi + hj), ti.f64)
             q = r / (self.system.hydro.support * ti.max(hi, hj))  # the near share tapers to 0 at the support
             w = -self.system.gravity.G * ti.cast(self.p.m[j], ti.f64) * g * (1.0 - q * q * (3.0 - 2.0 * q))
+            along += w * r
             for k in ti.static(range(d)):
-                f[k] += w * dx[k]
-                acc[2 * d + 2 + k] += weight * w * dx[k]
+                acc[2 * d + 2 + k] += weight * w * r * er[k]
+        for k in ti.static(range(d)):
+            f[k] = ti.cast(along * er[k], self.p.real)
         return f
 
     @ti.func
@@ -349,6 +366,7 @@ class LeapfrogBins(Leapfrog):
             self._end_before[i] = self.p.tick_end[i]
             ends = self.p.tick_end[i] == tick_next
             self.p.active[i] = ti.select(ends, 1, 0)
+            self._shift[i] = ti.cast(self.p.dx_owed[i] - self.p.dv_owed[i] * ((self.p.tick_end[i] - tick_next) * tick_dt), ti.f64)
             if ends:
                 ti.atomic_add(self._bin_count[self.p.time_bin[i]], 1)
                 planned = 1 << (K_MAX - self.p.time_bin[i])
@@ -368,6 +386,7 @@ class LeapfrogBins(Leapfrog):
                         self.p.du_owed[i] += cut * self.p.dudt[i]
                 self.p.x[i] += self.p.dx_owed[i]  # where the owed kicks would have taken it
                 self.p.dx_owed[i] = ti.Vector.zero(self.p.real, self.system.dim)
+                self._shift[i] = ti.Vector.zero(ti.f64, self.system.dim)
 
     @ti.kernel
     def _gravity_limit(self, n: ti.i32, accel: ti.f64) -> ti.f64:
