@@ -28,7 +28,7 @@ PARAMETERS = [
     Param("low_density", "tension", "Tillotson low-density treatment", choices=("tension", "floor", "cut"), kind=str),
     eos_tables(),
     Param("h_max", 0.5, "smoothing-length cap", unit="R_earth", low=0.01, high=100.0),
-    *numerics(n_snapshots=10, gravity=True, courant_form="signal_velocity"),  # SWIFT's CFL condition
+    *numerics(n_snapshots=10, gravity=True, timestep=None, courant_form="signal_velocity"),  # SWIFT's CFL condition
 ]
 
 

@@ -107,13 +107,15 @@ def check_eos_tables(p: dict) -> None:
 
 def numerics(integrator="leapfrog", kernel="cubic_spline", n_snapshots=10, gravity=False, timestep="global",
              courant_form="monaghan"):
-    """The numerical parameters of a scene (each scene's defaults as keywords)."""
+    """The numerical parameters of a scene (each scene's defaults as keywords). ``timestep=None``: individual
+    steps with the leapfrog, global ones with the other integrators (:func:`integration`)."""
+    by_integrator = " (default: individual with the leapfrog, global with the others)" if timestep is None else ""
     return [
         *([gravity_precision()] if gravity else []),
         *courant_params(courant_form),
         Param("integrator", integrator, "time integrator", choices=integrators.NAMES, kind=str),
-        Param("timestep", timestep, "global (one step for all) or individual (power-of-two time bins; leapfrog)",
-              choices=TIMESTEPS, kind=str),
+        Param("timestep", timestep, "global (one step for all) or individual (power-of-two time bins; leapfrog)"
+              + by_integrator, choices=TIMESTEPS, kind=str),
         Param("timestep_limiter", 4, "individual steps: a particle's step is at most this factor times its "
               "neighbours' (Saitoh & Makino 2009)", choices=LIMITER_FACTORS, kind=int),
         Param("kernel", kernel, "SPH kernel", choices=kernels.NAMES, kind=str),
@@ -154,7 +156,8 @@ def viscosity(p: dict):
 def integration(p: dict) -> dict:
     """The Physics keywords of the numerics (integrator, tolerances; gravity precision and the
     Courant limit where the scene has them), from parameters made by :func:`numerics`."""
-    out = {"integrator": p["integrator"], "rtol": p["rtol"], "atol": p["atol"], "timestep": p["timestep"]}
+    timestep = p["timestep"] or ("individual" if p["integrator"] == "leapfrog" else "global")
+    out = {"integrator": p["integrator"], "rtol": p["rtol"], "atol": p["atol"], "timestep": timestep}
     for key in ("gravity_precision", "courant_form", "courant", "timestep_limiter"):
         if p.get(key) is not None:
             out[key] = p[key]

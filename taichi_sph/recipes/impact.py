@@ -119,7 +119,7 @@ def impact_parameters(*, n, b, v_imp_vesc, t_end=24.0, temperature=2000.0, core_
               "courant_form)", choices=NUMERICS, kind=str),
         Param("target_ic", None, "use this relaxed target (snapshot or WoMa/SWIFT IC file)", kind=str),
         Param("impactor_ic", None, "use this relaxed impactor (snapshot or WoMa/SWIFT IC file)", kind=str),
-        *numerics(integrator=integrator, kernel=kernel, n_snapshots=n_snapshots, gravity=True,
+        *numerics(integrator=integrator, kernel=kernel, n_snapshots=n_snapshots, gravity=True, timestep=None,
                   courant_form="signal_velocity"),  # SWIFT's CFL condition (docs/physics.md section 4)
     ]
 
