@@ -193,10 +193,13 @@ def test_killed_sweep_resumes_without_redoing_finished_points(tmp_path):
                             start_new_session=True)
     try:
         deadline = time.time() + 240
-        while time.time() < deadline:  # ok finished, fail recorded, hold midway (first snapshot, no summary)
+        while time.time() < deadline:  # ok finished, ok and fail recorded, hold midway (first snapshot, no summary)
             rows = read_csv(out / "sweep.csv") if (out / "sweep.csv").exists() else []
-            fail_done = any(r["run"] == "mode=fail" and r["status"] == "failed" for r in rows)
-            if sweep.is_finished(runs["ok"]) and fail_done and (runs["hold"] / "snapshot_0000.hdf5").exists():
+            recorded = {r["run"]: r["status"] for r in rows}
+            # the run folder is finished before the client records it in sweep.csv: wait for both (a loaded
+            # machine can take more than the second below between the two)
+            if (sweep.is_finished(runs["ok"]) and recorded.get("mode=ok") == "completed"
+                    and recorded.get("mode=fail") == "failed" and (runs["hold"] / "snapshot_0000.hdf5").exists()):
                 break
             assert proc.poll() is None, proc.stdout.read()
             time.sleep(0.2)
