@@ -285,6 +285,43 @@ def test_search_rebuild_after_moving_particles():
     check_against_brute_force(x2[:150], H[:150])  # fewer particles than last time
 
 
+@ti.kernel
+def _grow(search: ti.template(), h: ti.template(), n: ti.i32) -> ti.i32:
+    fits = 0
+    for i in range(n):
+        fits += ti.select(search.grow(i, h[i]), 1, 0)
+    return fits
+
+
+def test_search_supports_grown_after_the_build():
+    """Supports grown after the build (up to their level's bound, as the h solve grows them) and recorded
+    with ``grow``: the symmetric gathers still find every j with r_ij < H_j, and visit few candidates
+    beyond the own-reach gather (each bucket's bound on its supports, not its level's, cuts the cells)."""
+    rng = np.random.default_rng(17)
+    n = 3000
+    x = rng.random((n, 3))
+    H = np.where(rng.random(n) < 0.8, 0.1, 0.17) * rng.uniform(0.9, 1.0, n)  # two levels, each many cells
+    t = Tools("search", 3, (), cap=n)
+    _, counts, _, _ = t.run(x, H)
+    # candidates per neighbour: 3.1 (4.3 with each level's bound for every bucket)
+    assert t.gather.visited.to_numpy()[:n].sum() < 3.5 * counts.sum()
+    level = t.search.particle_level.to_numpy()[:n]
+    reach = t.search.level_reach.to_numpy()[level]
+    H2 = H.copy()
+    grown = rng.random(n) < 0.3
+    H2[grown] = np.minimum(H[grown] * rng.uniform(1.0, 1.8, grown.sum()), reach[grown] * (1 - 1e-6))
+    t.H.from_numpy(_pad(H2, t.cap))
+    t.R.from_numpy(_pad(H2, t.cap))
+    t.h.from_numpy(_pad(H2 / SCALE, t.cap))
+    assert _grow(t.search, t.h, n) == n
+    t.gather.run(n)
+    counts = t.gather.count.to_numpy()[:n]
+    nbr = t.gather.nbr.to_numpy()[:n]
+    ref, _, edge = brute_force(x, H2, t.box, True, _precision()[0])
+    for i in range(n):
+        assert set(nbr[i, : counts[i]]) ^ set(ref[i]) <= set(edge[i]), i
+
+
 def test_search_levels_by_need():
     """Supports spanning less than the spare levels cover: only the levels in use are binned and scanned,
     and a narrow build after a wide one (stale buckets above) and a wide one after it find the exact sets."""

@@ -189,7 +189,7 @@ class SPHHydro:
                             h_new = 0.75 * hi
                     self.p.h[i] = ti.min(h_new, self.h_max)
                     left += 1
-                    outgrown += ti.select(self.grid.fits(i, self.support * self.p.h[i]), 0, 1)
+                    outgrown += ti.select(self.grid.grow(i, self.p.h[i]), 0, 1)
             stale += self.pairs.mark(i, self.p.h_done[i] == 0)
         return ti.Vector([left, stale, outgrown])
 

@@ -187,16 +187,18 @@ class LeapfrogBins(Leapfrog):
         d = ti.static(self.system.dim)
         f = self.system.hydro.pair_force(i, j, dx, r2)
         r = ti.sqrt(ti.cast(r2, ti.f64))
+        ir = 1.0 / r
         # the terms act along the pair's separation with the owed displacements (the ideal one)
         dxe = ti.cast(dx, ti.f64) + self._shift[i] - self._shift[j]
         er = dxe * ti.rsqrt(ti.max(dxe.dot(dxe), 1e-24 * r * r))
         along = ti.f64(0.0)  # the terms' component along dx (they are central)
         for k in ti.static(range(d)):
-            along += ti.cast(f[k], ti.f64) * ti.cast(dx[k], ti.f64) / r
+            along += ti.cast(f[k], ti.f64) * ti.cast(dx[k], ti.f64)
+        along *= ir
         if ti.static(self.gravity):
             hi = ti.cast(self.p.h[i], ti.f64)
             hj = ti.cast(self.p.h[j], ti.f64)
-            g, _ = self.system.gravity.softening.pair(r, 1.0 / r, 2.0 / (hi + hj), ti.f64)
+            g, _ = self.system.gravity.softening.pair(r, ir, 2.0 / (hi + hj), ti.f64)
             q = r / (self.system.hydro.support * ti.max(hi, hj))  # the near share tapers to 0 at the support
             w = -self.system.gravity.G * ti.cast(self.p.m[j], ti.f64) * g * (1.0 - q * q * (3.0 - 2.0 * q))
             along += w * r

@@ -22,9 +22,14 @@ cells smaller than the supports); particle i goes to the first level with R_k >=
 All levels share one table (level k owns buckets [k T, (k+1) T)) and one sort; a build clears and
 scans only the buckets of the levels in use (those smaller than the largest, and the first of that
 size), so spare levels cost nothing while the supports span less than they cover. A
-gather from x_i with reach H_i scans, in every level k, the cells within max(H_i, R_k)
-(or the level's particles directly when that is fewer), which finds every j with
-r_ij < max(H_i, H_j). The level loop runs at run time: one copy of the pair code.
+gather from x_i with reach H_i scans, in every level k, the cells within max(H_i, B_c) (where
+the level is dense in the table; elsewhere max(H_i, R_k); or the level's particles directly when
+that is fewer), with B_c <= R_k each cell's bound on its
+own particles' supports (their largest, with the build's headroom; raised by :meth:`grow` as
+an h grows): it finds every j with r_ij < max(H_i, H_j) (as SWIFT's cells keep their particles'
+largest h for their pair tests). The rows are cut by R_k, the cells of a row by B_c, and
+the row's slice is scanned from its first to its last cell within reach. The level loop runs
+at run time: one copy of the pair code.
 
 Two cells may share a bucket: the gather compares true cell coordinates before using
 a particle. Axes may be periodic (``box[k] > 0``) with minimum-image separations;
@@ -72,6 +77,8 @@ class HashGrid:
         self.ncell = ti.Vector.field(dim, ti.i32, levels)  # cells per periodic axis
         self.upper = ti.field(real, levels)  # largest smoothing length a level takes
         self.level_reach = ti.field(real, levels)  # largest support of a level's particles (bound)
+        self.bucket_reach = ti.field(real, levels * self.table_size)  # the same per bucket (grow)
+        self._sizing = ti.field(ti.f64, 2)  # (scale, headroom) of the last sizing: a support is scale * h
         self.count = ti.field(ti.i32, levels)
         self.cell_lo = ti.Vector.field(dim, ti.i32, levels)  # smallest occupied cell per level and axis
         self.cell_hi = ti.Vector.field(dim, ti.i32, levels)
@@ -131,6 +138,8 @@ class HashGrid:
         (``supports_per_cell`` cells) and the largest h it takes (that over ``scale * headroom``; the
         last level in use: any); the levels in use; ``_error`` as :meth:`check` reads it."""
         self._error[None] = 0
+        self._sizing[0] = scale
+        self._sizing[1] = headroom
         last = self._cells[self.levels - 1]
         used = self.levels
         found = 0
@@ -196,10 +205,15 @@ class HashGrid:
         return lev * self.table_size + ti.cast(self.cell_key(c, lev) & (self.table_size - 1), ti.i32)
 
     @ti.func
-    def fits(self, i, support):
-        """Whether binned particle i's level still holds a support radius ``support`` (its h grew after
-        the build): the gathers find every pair while each particle's support fits its level."""
-        return support <= self.level_reach[self.particle_level[i]] * (1.0 + 1e-12)
+    def grow(self, i, h):
+        """Binned particle i's smoothing length is now ``h`` (changed after the build): raise its bucket's
+        bound to cover it, and return whether its level still holds its support: the gathers find every
+        pair while each particle's support fits its level."""
+        lev = self.particle_level[i]
+        support = self._sizing[0] * ti.cast(h, ti.f64)
+        bound = ti.min(self._sizing[1] * support, ti.cast(self.level_reach[lev], ti.f64))
+        ti.atomic_max(self.bucket_reach[self.particle_bucket[i]], ti.cast(bound, self.bucket_reach.dtype))
+        return support <= self.level_reach[lev] * (1.0 + 1e-12)
 
     @ti.func
     def separation(self, xi, xj):
@@ -277,6 +291,17 @@ class HashGrid:
             i = self.sorted_index[s]
             self.sorted_cell[s] = self.particle_cell[i]
             self.sorted_pos[s] = x[i]
+        # each bucket's bound on its particles' supports (headroom included), for the symmetric gathers
+        for b in range(n_buckets):
+            self.bucket_reach[b] = 0.0
+            if not by_size:
+                self.bucket_reach[b] = self.level_reach[b // self.table_size]
+        if by_size:
+            for i in range(n):
+                lev = self.particle_level[i]
+                bound = ti.min(self._sizing[0] * self._sizing[1] * ti.cast(h[i], ti.f64),
+                               ti.cast(self.level_reach[lev], ti.f64))
+                ti.atomic_max(self.bucket_reach[self.particle_bucket[i]], ti.cast(bound, self.bucket_reach.dtype))
 
     # ----------------------------------------------------------------- gather
     @ti.func
@@ -293,10 +318,13 @@ class HashGrid:
                 r = reach
                 if ti.static(symmetric):
                     r = ti.max(reach, self.level_reach[lev])
-                self._gather_level(i, xi, r, lev, work, acc)
+                self._gather_level(i, xi, r, reach, lev, work, acc, symmetric)
 
     @ti.func
-    def _gather_level(self, i, xi, reach, lev, work: ti.template(), acc: ti.template()):
+    def _gather_level(self, i, xi, reach, own, lev, work: ti.template(), acc: ti.template(), symmetric: ti.template()):
+        """The gather in level ``lev`` of the rows within ``reach`` (the symmetric reach: the level's bound);
+        with ``symmetric``, where the level is dense, cell by cell those within ``own`` (i's reach) or their
+        bucket's bound on its supports."""
         ci = self.cell_of(xi, lev)
         u = ti.Vector.zero(ti.i32, self.dim)  # x_i's cell before periodic wrapping (the rows' gaps are from it)
         lo = ti.Vector.zero(ti.i32, self.dim)  # cell offsets from ci within reach, per axis
@@ -352,7 +380,23 @@ class HashGrid:
                     if ti.static(self.periodic[0]):  # a row that wraps round the period is not one slice
                         contiguous = contiguous and ci[0] + lo[0] >= 0 and ci[0] + hi[0] < self.ncell[lev][0]
                     if contiguous and self.dense[lev]:  # the slice holds exactly the row's cells
-                        for s in range(self.bucket_start[base + first], self.bucket_start[base + first + row_len]):
+                        c_lo = 0
+                        c_hi = row_len
+                        if ti.static(symmetric):  # trimmed to the cells within i's reach or their bucket's bound
+                            c_lo = row_len
+                            c_hi = 0
+                            size = self.cell_size[lev][0]
+                            for dc in range(row_len):
+                                cx = u[0] + lo[0] + dc
+                                gx = ti.cast(0.0, self.sorted_pos.dtype)
+                                if not whole[0] and ti.abs(cx) < _MAX_CELL:
+                                    low = cx * size
+                                    gx = ti.max(0.0, ti.max(low - xi[0], xi[0] - low - size))
+                                bound = ti.max(own, self.bucket_reach[base + first + dc]) * (1.0 + _SLACK)
+                                if gap2 + gx * gx < bound * bound:
+                                    c_lo = ti.min(c_lo, dc)
+                                    c_hi = dc + 1
+                        for s in range(self.bucket_start[base + first + c_lo], self.bucket_start[base + first + ti.max(c_hi, c_lo)]):
                             work(i, self.sorted_index[s], self.separation(xi, self.sorted_pos[s]), acc)
                     elif contiguous:
                         for s in range(self.bucket_start[base + first], self.bucket_start[base + first + row_len]):

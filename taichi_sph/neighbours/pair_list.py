@@ -4,7 +4,7 @@ list with a skin, in the fixed-stride form of GPU SPH codes).
 Each particle i keeps, in ``slots`` entries of one flat array (and a spare), the indices j found by
 the grid's symmetric gather of reach skin * H_i with r_ij < skin * max(H_i, H_j) (H = scale * h at
 the build), in the grid's visiting order. The symmetric gather finds every j with r_ij < H_j within the grid's bound
-on H_j (its level's reach), so the list holds every pair within max(H_i, H_j) while every h stays
+on H_j (its cell's, :meth:`HashGrid.grow`), so the list holds every pair within max(H_i, H_j) while every h stays
 within the skin of its value at the build and inside the grid's bounds. The density iterations and
 the force pass read the list instead of scanning cells: the grid's rows hold ~3.5 candidates per
 neighbour, and its gather is scalar code with a branch per candidate.
