@@ -11,7 +11,7 @@ f64 need two):
   of the first density pass (from the grid, listing the neighbours), a later one
   and the force pass (from that list), the mean number of density iterations per
   step, particle updates per second;
-* ``impact``: the whole ``benz1986`` step (hydro + Tillotson + gravity) against N;
+* ``impact``: the whole ``benz1986`` step (hydro + Tillotson + gravity; global time steps) against N;
 * ``step``: one ``ic_file`` step on a given IC (``--ic``; the 31,740-particle
   benchmark is made by ``python ../shared/tools/make_impact_ic.py 30000 ic.hdf5``
   with WoMa from pip), broken into neighbour grid / neighbour list / density / EOS / forces /
@@ -128,7 +128,7 @@ def part_impact(sizes, steps):
 
     rows = []
     for n in sizes:
-        sim = ts.Simulation.from_scene("benz1986", n=n, progress=False)
+        sim = ts.Simulation.from_scene("benz1986", n=n, timestep="global", progress=False)
         _warm(sim)
         t_step = _best(lambda: sim.integrator.step(math.inf), steps)
         rows.append({"N": n, "t_step_s": t_step, "particle_updates_per_s": n / t_step,
@@ -137,10 +137,11 @@ def part_impact(sizes, steps):
 
 
 def part_step(ic, steps):
-    """One all-active leapfrog step on an IC file, broken into its parts (each timed with syncs)."""
+    """One all-active leapfrog step (global time steps) on an IC file, broken into its parts (each timed
+    with syncs)."""
     import taichi_sph as ts
 
-    sim = ts.Simulation.from_scene("ic_file", ic=str(ic), progress=False)
+    sim = ts.Simulation.from_scene("ic_file", ic=str(ic), timestep="global", progress=False)
     _warm(sim)
     system, hyd = sim.system, sim.system.hydro
     parts = {"neighbour_build": 0.0, "neighbour_list": 0.0, "density": 0.0, "eos": 0.0, "forces": 0.0, "gravity": 0.0}
@@ -211,7 +212,7 @@ def part_outputs(ic, steps):
     import taichi_sph as ts
     from taichi_sph.analysis.impact import classify
 
-    sim = ts.Simulation.from_scene("ic_file", ic=str(ic), progress=False)
+    sim = ts.Simulation.from_scene("ic_file", ic=str(ic), timestep="global", progress=False)
     _warm(sim)
     system, integ = sim.system, sim.integrator
     integ.step(0.5 * integ.dt_next)  # below the step limit: the step ends on its dt_max, as on an output

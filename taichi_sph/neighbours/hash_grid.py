@@ -321,6 +321,18 @@ class HashGrid:
                 self._gather_level(i, xi, r, reach, lev, work, acc, symmetric)
 
     @ti.func
+    def _cell_within(self, xi, cx, whole_x, gap2, own, b, lev):
+        """Whether cell ``cx`` (unwrapped) of a row at squared distance ``gap2`` from x_i across the other axes,
+        bucket ``b``, is within i's reach ``own`` or its bucket's bound on its supports."""
+        gx = ti.cast(0.0, self.sorted_pos.dtype)
+        if not whole_x and ti.abs(cx) < _MAX_CELL:
+            size = self.cell_size[lev][0]
+            low = cx * size
+            gx = ti.max(0.0, ti.max(low - xi[0], xi[0] - low - size))
+        bound = ti.max(own, self.bucket_reach[b]) * (1.0 + _SLACK)
+        return gap2 + gx * gx < bound * bound
+
+    @ti.func
     def _gather_level(self, i, xi, reach, own, lev, work: ti.template(), acc: ti.template(), symmetric: ti.template()):
         """The gather in level ``lev`` of the rows within ``reach`` (the symmetric reach: the level's bound);
         with ``symmetric``, where the level is dense, cell by cell those within ``own`` (i's reach) or their
@@ -382,21 +394,15 @@ class HashGrid:
                     if contiguous and self.dense[lev]:  # the slice holds exactly the row's cells
                         c_lo = 0
                         c_hi = row_len
-                        if ti.static(symmetric):  # trimmed to the cells within i's reach or their bucket's bound
-                            c_lo = row_len
-                            c_hi = 0
-                            size = self.cell_size[lev][0]
-                            for dc in range(row_len):
-                                cx = u[0] + lo[0] + dc
-                                gx = ti.cast(0.0, self.sorted_pos.dtype)
-                                if not whole[0] and ti.abs(cx) < _MAX_CELL:
-                                    low = cx * size
-                                    gx = ti.max(0.0, ti.max(low - xi[0], xi[0] - low - size))
-                                bound = ti.max(own, self.bucket_reach[base + first + dc]) * (1.0 + _SLACK)
-                                if gap2 + gx * gx < bound * bound:
-                                    c_lo = ti.min(c_lo, dc)
-                                    c_hi = dc + 1
-                        for s in range(self.bucket_start[base + first + c_lo], self.bucket_start[base + first + ti.max(c_hi, c_lo)]):
+                        if ti.static(symmetric):
+                            if reach > own:  # the row's ends trimmed to the cells within i's reach or their own bound
+                                while c_lo < row_len and not self._cell_within(xi, u[0] + lo[0] + c_lo, whole[0], gap2,
+                                                                               own, base + first + c_lo, lev):
+                                    c_lo += 1
+                                while c_hi > c_lo and not self._cell_within(xi, u[0] + lo[0] + c_hi - 1, whole[0], gap2,
+                                                                            own, base + first + c_hi - 1, lev):
+                                    c_hi -= 1
+                        for s in range(self.bucket_start[base + first + c_lo], self.bucket_start[base + first + c_hi]):
                             work(i, self.sorted_index[s], self.separation(xi, self.sorted_pos[s]), acc)
                     elif contiguous:
                         for s in range(self.bucket_start[base + first], self.bucket_start[base + first + row_len]):
