@@ -25,3 +25,15 @@ def test_density_pass_counter_counts_later_passes(load_tool):
     sim.system.p.write({"h": 1.3 * sim.system.p.get("h")[:n]}, n)
     passes = bench._density_iterations(sim, steps=1)
     assert isinstance(passes, float) and 1.0 < passes < sim.system.hydro.max_iter, passes
+
+
+def test_lists_part_counts_the_symmetric_gather(load_tool):
+    """The lists part counts the symmetric gather's candidates, among them every listed neighbour, and the
+    own-reach gather's, with finite timings."""
+    bench = load_tool("bench")
+    (row,) = bench.part_lists("sedov", [2], 1, n=8)
+    assert row["N"] == 512 and row["substeps"] == 2 and row["t"] > 0
+    assert row["candidates_per_particle"] >= row["listed_per_particle"] >= 1.0
+    assert row["own_reach_candidates_per_particle"] >= 1.0
+    for key in ("list_build_s", "symmetric_gather_s", "own_reach_gather_s"):
+        assert math.isfinite(row[key]) and row[key] > 0, (key, row[key])

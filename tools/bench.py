@@ -12,6 +12,9 @@ f64 need two):
   and the force pass (from that list), the mean number of density iterations per
   step, particle updates per second;
 * ``impact``: the whole ``benz1986`` step (hydro + Tillotson + gravity; global time steps) against N;
+* ``lists``: the neighbour lists' build in ``benz1986`` after 400 and 2,000 sub-steps (every particle
+  listed): its wall, candidates and listed neighbours per particle, against a gather of each particle's
+  own reach only on the same state;
 * ``step``: one ``ic_file`` step on a given IC (``--ic``; the 31,740-particle
   benchmark is made by ``python ../shared/tools/make_impact_ic.py 30000 ic.hdf5``
   with WoMa from pip), broken into neighbour grid / neighbour list / density / EOS / forces /
@@ -28,7 +31,7 @@ f64 need two):
   process: wall, steps, particle updates, updates/s, energy and angular-momentum drift, beside
   SWIFT's recorded figures for the same file (192 s wall, 661 steps, 10.16 M updates, 2 threads).
 
-Usage: ``python tools/bench.py [--parts gravity hydro impact step bins outputs] [--ic FILE] [--quick]``, or
+Usage: ``python tools/bench.py [--parts gravity hydro impact lists step bins outputs] [--ic FILE] [--quick]``, or
 ``python tools/bench.py --race --ic FILE [--timesteps global individual]``.
 Timings are best-of-repeats after a warm-up (compilation excluded). The machines
 are shared: run it twice and compare.
@@ -205,6 +208,58 @@ def part_bins(ic, steps):
     return rows
 
 
+def part_lists(scene, substeps, repeats, **scene_kw):
+    """The neighbour lists' build after each number of ``substeps`` steps of ``scene`` (its defaults; one
+    run): the build of every particle's list, a symmetric gather of the grid (every j within the larger of
+    the two supports), its candidates and listed neighbours per particle, against a gather of each
+    particle's own reach only (without the symmetric pairs; its rows are cut by their slab along x, the
+    symmetric gather's by the distance to each cell, so at equal h it may visit more), timed on the same
+    state."""
+    import taichi as ti
+    import taichi_sph as ts
+
+    sim = ts.Simulation.from_scene(scene, progress=False, **scene_kw)
+    sim.integrator.start()
+    hyd, n = sim.system.hydro, sim.system.n
+    grid, pairs = hyd.grid, hyd.pairs
+    scale = pairs.skin * pairs.scale
+    counts = ti.Vector.field(2, ti.i32, n)
+
+    @ti.func
+    def count(i, j, dx, acc: ti.template()):
+        reach = scale * ti.max(pairs.h[i], pairs.h[j])
+        acc[0] += 1
+        acc[1] += ti.select(dx.dot(dx) < reach * reach, 1, 0)
+
+    @ti.kernel
+    def gather(symmetric: ti.template()):
+        for i in range(n):
+            acc = ti.Vector([0, 0])
+            grid.for_each_neighbour(i, pairs.x[i], scale * pairs.h[i], count, acc, symmetric)
+            counts[i] = acc
+
+    rows, done, t = [], 0, 0.0
+    for target in sorted(substeps):
+        for _ in range(target - done):
+            t += sim.integrator.step(math.inf)
+        done = target
+        if sim.system.p.has("active"):
+            sim.system.p.active.fill(1)  # every particle listed
+        hyd.list_pairs(n)
+        t_build = _best(lambda: pairs.build(grid, n, hyd.unsolved), repeats)
+        t_sym = _best(lambda: gather(True), repeats)
+        sym = counts.to_numpy()
+        t_own = _best(lambda: gather(False), repeats)
+        own = counts.to_numpy()
+        rows.append({"scene": scene, "N": n, "substeps": target, "t": t, "list_build_s": t_build,
+                     "symmetric_gather_s": t_sym, "own_reach_gather_s": t_own,
+                     "candidates_per_particle": float(sym[:, 0].mean()),
+                     "own_reach_candidates_per_particle": float(own[:, 0].mean()),
+                     "listed_per_particle": float(sym[:, 1].mean()),
+                     "candidates_per_listed": float(sym[:, 0].sum() / max(1, sym[:, 1].sum()))})
+    return rows
+
+
 def part_outputs(ic, steps):
     """One output after a step that ends on it (the diagnostics, whose potential that step's gravity pass
     summed, and the impact monitor) against the previous code's: plus the potential's own pass and the
@@ -242,6 +297,8 @@ def _child(part, precision, sizes, steps, ic):
         from bench_gravity import bench_gravity
 
         return bench_gravity(n_list=sizes, repeats=2)
+    if part == "lists":
+        return part_lists("benz1986", sizes, steps)
     if part in ("step", "bins", "outputs"):
         return {"step": part_step, "bins": part_bins, "outputs": part_outputs}[part](ic, steps)
     return {"hydro": part_hydro, "impact": part_impact}[part](sizes, steps)
@@ -295,7 +352,7 @@ def _print_table(title, rows):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--parts", nargs="+", default=["gravity", "hydro", "impact", "step"],
-                    choices=("gravity", "hydro", "impact", "step", "bins", "outputs"))
+                    choices=("gravity", "hydro", "impact", "lists", "step", "bins", "outputs"))
     ap.add_argument("--ic", type=Path, default=None, help="IC file of the 'step' part (e.g. the 31,740-particle one)")
     ap.add_argument("--quick", action="store_true", help="small sizes (a smoke test of the tool)")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
@@ -318,7 +375,8 @@ def main(argv=None):
         return 0
     sizes = {"hydro": [12, 20] if args.quick else [24, 40],
              "gravity": [1024, 2048] if args.quick else [4096, 32768, 131072],
-             "impact": [600, 1500] if args.quick else [1500, 3008], "step": [0], "bins": [0], "outputs": [0]}
+             "impact": [600, 1500] if args.quick else [1500, 3008], "lists": [20] if args.quick else [400, 2000],
+             "step": [0], "bins": [0], "outputs": [0]}
     for part in args.parts:
         if part in ("step", "bins", "outputs") and not args.ic:
             print(f"\n{part}: skipped (give --ic FILE; make the benchmark IC with "
