@@ -210,10 +210,15 @@ class HashGrid:
         bound to cover it, and return whether its level still holds its support: the gathers find every
         pair while each particle's support fits its level."""
         lev = self.particle_level[i]
-        support = self._sizing[0] * ti.cast(h, ti.f64)
-        bound = ti.min(self._sizing[1] * support, ti.cast(self.level_reach[lev], ti.f64))
+        self._raise_bound(i, h, lev)
+        return self._sizing[0] * ti.cast(h, ti.f64) <= self.level_reach[lev] * (1.0 + 1e-12)
+
+    @ti.func
+    def _raise_bound(self, i, h, lev):
+        """Raise particle i's bucket's bound to its support for smoothing length ``h``, with the sizing's
+        headroom (at most its level's bound)."""
+        bound = ti.min(self._sizing[0] * self._sizing[1] * ti.cast(h, ti.f64), ti.cast(self.level_reach[lev], ti.f64))
         ti.atomic_max(self.bucket_reach[self.particle_bucket[i]], ti.cast(bound, self.bucket_reach.dtype))
-        return support <= self.level_reach[lev] * (1.0 + 1e-12)
 
     @ti.func
     def separation(self, xi, xj):
@@ -298,10 +303,7 @@ class HashGrid:
                 self.bucket_reach[b] = self.level_reach[b // self.table_size]
         if by_size:
             for i in range(n):
-                lev = self.particle_level[i]
-                bound = ti.min(self._sizing[0] * self._sizing[1] * ti.cast(h[i], ti.f64),
-                               ti.cast(self.level_reach[lev], ti.f64))
-                ti.atomic_max(self.bucket_reach[self.particle_bucket[i]], ti.cast(bound, self.bucket_reach.dtype))
+                self._raise_bound(i, h[i], self.particle_level[i])
 
     # ----------------------------------------------------------------- gather
     @ti.func
@@ -334,9 +336,9 @@ class HashGrid:
 
     @ti.func
     def _gather_level(self, i, xi, reach, own, lev, work: ti.template(), acc: ti.template(), symmetric: ti.template()):
-        """The gather in level ``lev`` of the rows within ``reach`` (the symmetric reach: the level's bound);
-        with ``symmetric``, where the level is dense, cell by cell those within ``own`` (i's reach) or their
-        bucket's bound on its supports."""
+        """The gather in level ``lev`` of the rows within ``reach`` (symmetric: the larger of i's reach ``own``
+        and the level's bound); with ``symmetric``, where the level is dense and ``reach`` exceeds ``own``,
+        each row trimmed at its ends to the cells within ``own`` or their bucket's bound on its supports."""
         ci = self.cell_of(xi, lev)
         u = ti.Vector.zero(ti.i32, self.dim)  # x_i's cell before periodic wrapping (the rows' gaps are from it)
         lo = ti.Vector.zero(ti.i32, self.dim)  # cell offsets from ci within reach, per axis
