@@ -349,7 +349,8 @@ def test_every_integrator_that_starts_its_own_way_resumes_its_own_way():
 @pytest.mark.parametrize("integrator,timestep,scene", [("rkf12", "global", "sedov"), ("rkf45", "global", "sedov"),
                                                       ("pc", "global", "sedov"), ("auto", "global", "sedov"),
                                                       ("leapfrog", "individual", "sedov"),
-                                                      ("leapfrog", "individual", "evrard")])
+                                                      ("leapfrog", "individual", "evrard"),
+                                                      ("leapfrog", "individual", "evrard-boundary")])
 def test_every_integrator_resumes_bit_identically(integrator, timestep, scene, tmp_path):
     """A hydro run (sedov, 12^3) stopped at step 6 and resumed from its checkpoint ends bit-identical
     to an uninterrupted run, for the adaptive and predictor-corrector integrators too (their error
@@ -358,11 +359,16 @@ def test_every_integrator_resumes_bit_identically(integrator, timestep, scene, t
     integrator object, so nothing but the checkpoint carries its state: with global steps on the same
     System, every particle field scrambled (its compiled kernels kept: fast); with the bins, which add
     particle fields, in a new Simulation; with gravity (evrard) the interruption falls inside a block,
-    where each particle's far gravity is frozen state. Fresh processes resume in (b)."""
+    where each particle's far gravity is frozen state; with "evrard-boundary" it falls at a block's end
+    that started the next block in the same step (from that step's neighbour lists, which a resume lacks).
+    Fresh processes resume in (b)."""
     if backend.current().arch != "cpu":
         pytest.skip("bit-identical restarts are promised on the CPU backend")
+    scene, _, where = scene.partition("-")
     span = {"sedov": "0.02", "evrard": "0.3"}[scene]
     params = {**PARAMS, "t_end": span, "integrator": integrator, "timestep": timestep}
+    if where == "boundary":  # one output: blocks end before it, limited by the particles' steps
+        params["n_snapshots"] = "1"
     if integrator != "leapfrog":
         params["rtol"] = "1e-4"
     ref_out = tmp_path / "ref"
@@ -381,6 +387,8 @@ def test_every_integrator_resumes_bit_identically(integrator, timestep, scene, t
     def step(dt_max):
         dt = orig(dt_max)
         mid_block = timestep == "global" or sim.integrator.tick != 0
+        if where == "boundary":  # a block ended and the next one started in this step
+            mid_block = sim.integrator.tick == 0 and sim.integrator.started
         if sim.integrator.accepted >= 6 and mid_block and not stopped_at_tick:  # bins: inside a block
             stopped_at_tick.append(getattr(sim.integrator, "tick", None))
             sim.request_stop()

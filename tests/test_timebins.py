@@ -69,7 +69,7 @@ def _check_limiter(sim, limit_bins):
     """After a block start no particle's bin is more than ``limit_bins`` coarser than a neighbour's own."""
     integ = sim.integrator
     integ.start()
-    integ._start_block(np.inf)
+    integ._start_block(np.inf, relist=True)
     p = sim.system.p
     bins, own, x, h = p.get("time_bin"), p.get("bin_new"), p.get("x"), p.get("h")
     support = sim.system.hydro.support

@@ -50,6 +50,11 @@ One call of :meth:`step` advances to the next tick at which some particle's step
   angular momentum to round-off as well (benz1986, 24 h: 5e-8 against 4.5e-4 with the terms along
   x_i - x_j, at no cost in energy: 4.7e-4). Drifting the particles by their shifts instead moves them
   with the pair timing and drifts the energy as paying immediately does (6.5e-3).
+* at a block's end, the closing kicks, then the next block's start in the same call (its length, every
+  particle's bin, the limiter and the opening kicks), from this step's neighbour lists, which hold every
+  pair at the block start's x and h (its forces'). A block that ends at an output (the caller's time
+  limit) starts the next at the next call instead, which knows the time to the next output and lists
+  anew, as the run's first block does (``started``, in a checkpoint, says which).
 
 The particle's velocity ``v`` is kept at its time (far gravity acted for the time since the block's
 start); the kicks carry the velocity with the block's far opening kick (``v_half`` during a step).
@@ -99,6 +104,7 @@ class LeapfrogBins(Leapfrog):
         self._end_before = ti.field(ti.i32, system.p.capacity)  # tick_end before this tick's wake-ups
         self._shift = ti.Vector.field(d, ti.f64, system.p.capacity)  # displacement its owed kicks made so far
         self.tick = 0  # ticks of the current block done; 0: at a block boundary (synchronised)
+        self.started = False  # at tick 0: whether the block has started (its bins set, its opening kicks made)
         self.block = 0.0  # the current block's length Delta (time units)
         self.block_to_output = False
         self.substeps = 0
@@ -407,7 +413,10 @@ class LeapfrogBins(Leapfrog):
         return self._deepest[None]
 
     # ------------------------------------------------------------------- host
-    def _start_block(self, dt_max: float) -> None:
+    def _start_block(self, dt_max: float, relist: bool) -> None:
+        """Start a block of at most ``dt_max``: its length, every particle's bin, the limiter and the opening
+        kicks. ``relist``: list the neighbours anew at the current x and h; else the lists of the last
+        rates (at the same x and h: the block's end just before) are read."""
         dt_i = self.p.get("dt_i").astype(np.float64)
         dt_lo, dt_hi = float(dt_i.min()), float(dt_i.max())
         if not (dt_lo > 0 and math.isfinite(dt_lo) and dt_max > 0):
@@ -419,15 +428,17 @@ class LeapfrogBins(Leapfrog):
         self.block_to_output = block == dt_max  # its end is the caller's time limit (an output)
         n = self.system.n
         self._own_bins(n, block, 0, 1)  # every particle active
-        self.system.hydro.list_pairs(n)  # the limiter's and the pair kicks' neighbours at the current x and h
+        if relist:
+            self.system.hydro.list_pairs(n)  # the limiter's and the pair kicks' neighbours at the current x and h
         self._limit(n, 0, self.system.hydro.grid_fallback)
         self._set_ends(n, 0)
         self._kick_pairs(n, 0, 0.0, block / 2.0 ** K_MAX)  # opening kicks only
+        self.started = True
 
     def step(self, dt_max: float) -> float:
         n = self.system.n
-        if self.tick == 0:
-            self._start_block(dt_max)
+        if self.tick == 0 and not self.started:  # the run's first block, or one after an output
+            self._start_block(dt_max, relist=True)
         tick_dt = self.block / 2.0 ** K_MAX
         nxt = int(self._next_tick(n))
         delta = (nxt - self.tick) * tick_dt
@@ -441,12 +452,15 @@ class LeapfrogBins(Leapfrog):
         self.substeps += 1
         self.accepted += 1
         self.system.timestep()  # every particle's own limit, dt_i
-        if ends:  # the block's end: all synchronised (the next block's opening kicks in _start_block)
+        if ends:  # the block's end: all synchronised
             self._kick_pairs(n, nxt, tick_dt, 0.0)
             self.tick = 0
             self.blocks += 1
-            if self.block_to_output:  # the exact time left, not the sum of the sub-steps' round-off
-                delta = dt_max
+            self.started = False
+            if self.block_to_output:  # the exact time left, not the sum of the sub-steps' round-off; the
+                delta = dt_max  # next block starts at the next call, which knows the time to the next output
+            elif dt_max - delta > 1e-6 * self.block:  # the next block starts now, reading this step's lists
+                self._start_block(dt_max - delta, relist=False)
         else:
             self.tick = nxt
             self._own_bins(n, self.block, nxt, 0)
@@ -478,13 +492,15 @@ class LeapfrogBins(Leapfrog):
         return out
 
     def state(self) -> dict:
-        return {**super().state(), "tick": self.tick, "block": self.block, "block_to_output": self.block_to_output,
+        return {**super().state(), "tick": self.tick, "started": self.started, "block": self.block,
+                "block_to_output": self.block_to_output,
                 "substeps": self.substeps, "blocks": self.blocks,
                 "updates": self.updates, "bin_updates": list(self.bin_updates), "woken": self.woken}
 
     def restore(self, state: dict) -> None:
         super().restore(state)
         self.tick = int(state["tick"])
+        self.started = bool(state.get("started", False))
         self.block = float(state["block"])
         self.block_to_output = bool(state["block_to_output"])
         self.substeps = int(state["substeps"])
