@@ -109,11 +109,10 @@ class LeapfrogBins(Leapfrog):
         self.block_to_output = False
         self.substeps = 0
         self.blocks = 0  # blocks ended: with gravity, the all-particle gravity sums
-        self.updates = 0  # particle updates (active particles summed over sub-steps)
-        self.bin_updates = [0] * (K_MAX + 1)
         self._tick_min = ti.field(ti.i32, ())
-        self.woken = 0  # steps cut short by the limiter
-        self._bin_count = ti.field(ti.i32, K_MAX + 2)  # active particles per bin; [K_MAX + 1]: woken
+        # particle updates per bin, summed over the sub-steps on the device (read by counters and state);
+        # [K_MAX + 1]: steps cut short by the limiter
+        self._bin_updates = ti.field(ti.i64, K_MAX + 2)
         self._deepest = ti.field(ti.i32, ())
         self._limit_min = ti.field(ti.f64, ())
 
@@ -362,8 +361,6 @@ class LeapfrogBins(Leapfrog):
         """Drift all by delta; flag the particles whose step ends at tick_next and count them per bin;
         correct the classic kick and drift of a woken particle to its shortened step (its pairs are
         corrected in :meth:`_pair_kicks`)."""
-        for k in range(K_MAX + 2):
-            self._bin_count[k] = 0
         for i in range(n):
             self.p.x[i] += delta * self.p.v_half[i]
             self.p.v[i] += delta * self.p.a[i]
@@ -376,11 +373,11 @@ class LeapfrogBins(Leapfrog):
             self.p.active[i] = ti.select(ends, 1, 0)
             self._shift[i] = ti.cast(self.p.dx_owed[i] - self.p.dv_owed[i] * ((self.p.tick_end[i] - tick_next) * tick_dt), ti.f64)
             if ends:
-                ti.atomic_add(self._bin_count[self.p.time_bin[i]], 1)
+                ti.atomic_add(self._bin_updates[self.p.time_bin[i]], 1)
                 planned = 1 << (K_MAX - self.p.time_bin[i])
                 done = tick_next - self.p.tick_start[i]
                 if done < planned:  # woken: the opening kick assumed the planned step
-                    ti.atomic_add(self._bin_count[K_MAX + 1], 1)
+                    ti.atomic_add(self._bin_updates[K_MAX + 1], 1)
                     cut = 0.5 * (planned - done) * tick_dt
                     inner = self.p.a[i]  # the classic kick's forces; owed back (their pairs are paid in full)
                     if ti.static(self.gravity):
@@ -445,10 +442,6 @@ class LeapfrogBins(Leapfrog):
         self._drift(n, nxt, delta, tick_dt)
         ends = nxt == 1 << K_MAX  # all active; gravity only then (inside a block the far part is frozen)
         self.system.rates(potential=ends and self.block_to_output, gravity=ends)
-        counts = self._bin_count.to_numpy()
-        self.bin_updates = [a + int(b) for a, b in zip(self.bin_updates, counts[: K_MAX + 1])]
-        self.updates += int(counts[: K_MAX + 1].sum())
-        self.woken += int(counts[K_MAX + 1])
         self.substeps += 1
         self.accepted += 1
         self.system.timestep()  # every particle's own limit, dt_i
@@ -476,6 +469,20 @@ class LeapfrogBins(Leapfrog):
         super().start()
 
     # -------------------------------------------------------------- counters
+    @property
+    def bin_updates(self) -> list[int]:
+        """Particle updates per bin (active particles summed over the sub-steps)."""
+        return [int(c) for c in self._bin_updates.to_numpy()[: K_MAX + 1]]
+
+    @property
+    def updates(self) -> int:
+        return sum(self.bin_updates)
+
+    @property
+    def woken(self) -> int:
+        """Steps cut short by the limiter."""
+        return int(self._bin_updates[K_MAX + 1])
+
     def counters(self) -> dict:
         out = super().counters()
         n = self.system.n
@@ -495,7 +502,7 @@ class LeapfrogBins(Leapfrog):
         return {**super().state(), "tick": self.tick, "started": self.started, "block": self.block,
                 "block_to_output": self.block_to_output,
                 "substeps": self.substeps, "blocks": self.blocks,
-                "updates": self.updates, "bin_updates": list(self.bin_updates), "woken": self.woken}
+                "bin_updates": self.bin_updates, "woken": self.woken}
 
     def restore(self, state: dict) -> None:
         super().restore(state)
@@ -505,6 +512,4 @@ class LeapfrogBins(Leapfrog):
         self.block_to_output = bool(state["block_to_output"])
         self.substeps = int(state["substeps"])
         self.blocks = int(state["blocks"])
-        self.updates = int(state["updates"])
-        self.bin_updates = [int(c) for c in state["bin_updates"]]
-        self.woken = int(state["woken"])
+        self._bin_updates.from_numpy(np.array([*state["bin_updates"], state["woken"]], dtype=np.int64))
