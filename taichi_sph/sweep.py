@@ -368,11 +368,12 @@ def _threads_for_run(task: dict) -> int | None:
 
 
 def _die_with_parent():  # pragma: no cover - runs in the child between fork and exec
-    """Linux: the run gets SIGINT (its checkpoint-and-exit signal) if the worker dies under it."""
+    """Linux: the run gets SIGTERM (a checkpoint-and-exit signal) if the worker dies under it: not SIGINT,
+    which the worker sends on its way out (execute_point), since the same signal twice aborts a run at once."""
     try:
         import ctypes
 
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGINT)  # PR_SET_PDEATHSIG
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except Exception:
         pass
 

@@ -34,6 +34,7 @@ from taichi_sph.io.checkpoint import (
     write_checkpoint,
 )
 from taichi_sph.io.snapshot import list_snapshots
+from taichi_sph.run.signals import StopSignals
 from taichi_sph.run.simulation import ResumeError, RunInterrupted
 
 PARAMS = {"n": "12", "t_end": "0.05"}  # strings, parsed as the CLI parses them
@@ -410,3 +411,22 @@ def test_every_integrator_resumes_bit_identically(integrator, timestep, scene, t
     s = json.loads((out / "summary.json").read_text())
     for key in ("steps", "t", "diagnostics", "snapshots", "counters"):
         assert s[key] == ref["summary"][key], key
+
+
+def test_stop_signals_abort_on_the_same_signal_twice_only():
+    """SIGINT records a stop; SIGTERM then (a sweep worker's death under a run it has just sent SIGINT)
+    keeps the stop at the next step boundary; SIGINT again aborts at once."""
+    stop = StopSignals()
+    stop.install()
+    try:
+        signal.raise_signal(signal.SIGINT)
+        assert stop.received == signal.SIGINT
+        try:
+            signal.raise_signal(signal.SIGTERM)
+        except KeyboardInterrupt:
+            pytest.fail("SIGTERM after SIGINT aborted the run instead of keeping its stop at a checkpoint")
+        assert stop.received == signal.SIGINT
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+    finally:
+        stop.restore()

@@ -1,8 +1,10 @@
 """Stopping a run cleanly: SIGINT (Ctrl-C) and SIGTERM end it at the next step boundary.
 
 The first signal is only recorded (:class:`StopSignals`); the run loop checks it at each step
-boundary, writes a checkpoint and raises :class:`RunInterrupted`. A second signal aborts at once
-(``KeyboardInterrupt``). Handlers are installed only in the main thread (Python allows no other).
+boundary, writes a checkpoint and raises :class:`RunInterrupted`. The same signal again aborts at once
+(``KeyboardInterrupt``: Ctrl-C twice); the other one does not, so a sweep worker's SIGINT and the
+SIGTERM a run gets when that worker dies (:mod:`taichi_sph.sweep`) still stop it at a checkpoint.
+Handlers are installed only in the main thread (Python allows no other).
 """
 import signal
 import sys
@@ -48,7 +50,9 @@ class StopSignals:
 
     def _on_signal(self, signum, frame):
         if self.received is not None:
-            raise KeyboardInterrupt  # a second signal: stop now
+            if signum == self.received:
+                raise KeyboardInterrupt  # the same signal again: stop now
+            return  # already stopping at the next step boundary
         self.received = signum
         what = " after writing a checkpoint" if self.checkpointing else ""
         print(f"\ntaichi-sph: {signal.Signals(signum).name}: stopping at the next step boundary{what} "

@@ -36,7 +36,7 @@ Run directory (``out``)
     The snapshots written before the failure are kept.
 
 SIGINT (Ctrl-C) and SIGTERM stop the run at the next step boundary after
-writing a checkpoint (:class:`RunInterrupted`); a second signal aborts at once.
+writing a checkpoint (:class:`RunInterrupted`); the same signal again aborts at once.
 """
 import copy
 import math
