@@ -37,3 +37,15 @@ def test_lists_part_counts_the_symmetric_gather(load_tool):
     assert row["own_reach_candidates_per_particle"] >= 1.0
     for key in ("list_build_s", "symmetric_gather_s", "own_reach_gather_s"):
         assert math.isfinite(row[key]) and row[key] > 0, (key, row[key])
+
+
+def test_main_job_runs_the_cli_per_time_step_mode(load_tool):
+    """The main-job runner runs the CLI once per mode and sets each against global steps and 2 minutes
+    (here a 6-minute impact at 400 particles)."""
+    bench = load_tool("bench")
+    rows = bench.main_job(["global", "individual"], ["n=400", "t_end=0.1h", "n_snapshots=1"])
+    assert [r["timestep"] for r in rows] == ["global", "individual"]
+    assert rows[0]["vs_global_wall"] == 1.0
+    for r in rows:
+        assert r["steps"] > 0 and r["particle_updates"] > 0 and r["wall_s"] > 0
+        assert r["vs_2_min"] == r["wall_s"] / 120.0 and 0 <= r["energy"] < 1

@@ -29,10 +29,13 @@ f64 need two):
 * ``--race``: the whole run SWIFT timed, ``taichi-sph run ic_file --set ic=FILE --set
   t_end=4000s`` with global and with individual time steps (``--timesteps``), each in a fresh
   process: wall, steps, particle updates, updates/s, energy and angular-momentum drift, beside
-  SWIFT's recorded figures for the same file (192 s wall, 661 steps, 10.16 M updates, 2 threads).
+  SWIFT's recorded figures for the same file (192 s wall, 661 steps, 10.16 M updates, 2 threads);
+* ``--main-job``: the README's main job, ``taichi-sph run benz1986`` (24 h), the same way, each mode
+  against global steps in the same command and against issue 14's 2 minutes of stepping.
 
 Usage: ``python tools/bench.py [--parts gravity hydro impact lists step bins outputs] [--ic FILE] [--quick]``, or
-``python tools/bench.py --race --ic FILE [--timesteps global individual]``.
+``python tools/bench.py --race --ic FILE [--timesteps global individual]``, or
+``python tools/bench.py --main-job [--timesteps global individual]``.
 Timings are best-of-repeats after a warm-up (compilation excluded). The machines
 are shared: run it twice and compare.
 """
@@ -313,31 +316,52 @@ def _run_child(part, precision, sizes, steps, ic):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def race(ic, timesteps, t_end="4000s"):
-    """SWIFT's benchmark run, once per time-step mode, each a CLI run in a fresh folder."""
+def cli_runs(scene, sets, timesteps):
+    """``taichi-sph run SCENE --set K=V ...`` once per time-step mode, each in a fresh process and folder:
+    the summary's wall (the run's own), steps, particle updates, drifts, and the process's wall."""
     import tempfile
 
-    rows = [{"code": "SWIFT (recorded)", "timestep": "bins", **SWIFT_RACE,
-             "updates_per_s": SWIFT_RACE["particle_updates"] / SWIFT_RACE["wall_s"]}]
     cli = Path(sys.executable).with_name("taichi-sph")
+    rows = []
     for mode in timesteps:
         with tempfile.TemporaryDirectory() as tmp:
-            out = Path(tmp) / "race"
-            cmd = [str(cli), "run", "ic_file", "--set", f"ic={ic}", "--set", f"t_end={t_end}",
-                   "--set", f"timestep={mode}", "--out", str(out), "--quiet"]
+            out = Path(tmp) / "run"
+            cmd = [str(cli), "run", scene, *[a for kv in [*sets, f"timestep={mode}"] for a in ("--set", kv)],
+                   "--out", str(out), "--quiet"]
             t0 = time.perf_counter()
             proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
             wall = time.perf_counter() - t0
             if proc.returncode != 0:
-                raise RuntimeError(f"race ({mode}) failed:\n{proc.stderr[-2000:]}")
+                raise RuntimeError(f"{scene} ({mode}) failed:\n{proc.stderr[-2000:]}")
             s = json.loads((out / "summary.json").read_text())
-        c = s["counters"]
-        updates = c.get("particle_updates", s["steps"] * s["n_particles"])
+        updates = s["counters"].get("particle_updates", s["steps"] * s["n_particles"])
         rows.append({"code": "taichi-sph", "timestep": mode, "wall_s": s["wall_time_s"], "steps": s["steps"],
                      "particle_updates": updates, "energy": s["conservation"]["energy"],
                      "angular_momentum": s["conservation"]["angular_momentum"],
-                     "updates_per_s": updates / s["wall_time_s"], "process_wall_s": wall,
-                     "vs_swift_wall": s["wall_time_s"] / SWIFT_RACE["wall_s"]})
+                     "updates_per_s": updates / s["wall_time_s"], "process_wall_s": wall})
+    return rows
+
+
+def race(ic, timesteps, t_end="4000s"):
+    """SWIFT's benchmark run, once per time-step mode (:func:`cli_runs`), beside SWIFT's recorded figures."""
+    rows = cli_runs("ic_file", [f"ic={ic}", f"t_end={t_end}"], timesteps)
+    for r in rows:
+        r["vs_swift_wall"] = r["wall_s"] / SWIFT_RACE["wall_s"]
+    return [{"code": "SWIFT (recorded)", "timestep": "bins", **SWIFT_RACE,
+             "updates_per_s": SWIFT_RACE["particle_updates"] / SWIFT_RACE["wall_s"]}, *rows]
+
+
+MAIN_JOB_TARGET_S = 120.0  # issue 14: the default benz1986 to 24 h in <= 2 minutes of stepping
+
+
+def main_job(timesteps, sets=()):
+    """The README's main job (benz1986, its defaults but ``sets``), once per time-step mode (:func:`cli_runs`):
+    each against global steps' wall in the same command (when run) and against issue 14's 2 minutes."""
+    rows = cli_runs("benz1986", list(sets), timesteps)
+    glob = next((r["wall_s"] for r in rows if r["timestep"] == "global"), None)
+    for r in rows:
+        r["vs_global_wall"] = r["wall_s"] / glob if glob else None
+        r["vs_2_min"] = r["wall_s"] / MAIN_JOB_TARGET_S
     return rows
 
 
@@ -360,6 +384,7 @@ def main(argv=None):
     ap.add_argument("--sizes", nargs="+", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--steps", type=int, default=5, help="timed steps per size")
     ap.add_argument("--race", action="store_true", help="SWIFT's benchmark run (needs --ic), instead of the parts")
+    ap.add_argument("--main-job", action="store_true", help="the README's main job (benz1986, 24 h), instead of the parts")
     ap.add_argument("--timesteps", nargs="+", default=["global", "individual"], choices=("global", "individual"))
     ap.add_argument("--t-end", default="4000s", help="the race's simulated span (SWIFT's: 4000s)")
     args = ap.parse_args(argv)
@@ -372,6 +397,9 @@ def main(argv=None):
         if not args.ic:
             ap.error("--race needs --ic FILE (make it with `python ../shared/tools/make_impact_ic.py 30000 ic.hdf5`)")
         _print_table(f"race: ic_file to {args.t_end}", race(args.ic.resolve(), args.timesteps, args.t_end))
+        return 0
+    if args.main_job:
+        _print_table("main job: benz1986 to 24 h", main_job(args.timesteps))
         return 0
     sizes = {"hydro": [12, 20] if args.quick else [24, 40],
              "gravity": [1024, 2048] if args.quick else [4096, 32768, 131072],
