@@ -360,7 +360,8 @@ def main_job(timesteps, sets=()):
     rows = cli_runs("benz1986", list(sets), timesteps)
     glob = next((r["wall_s"] for r in rows if r["timestep"] == "global"), None)
     for r in rows:
-        r["vs_global_wall"] = r["wall_s"] / glob if glob else None
+        if glob:
+            r["vs_global_wall"] = r["wall_s"] / glob
         r["vs_2_min"] = r["wall_s"] / MAIN_JOB_TARGET_S
     return rows
 
