@@ -699,12 +699,20 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def check_layout(workers: int | None = None, threads_per_run: int | None = None) -> None:
+    """ValueError naming the option when ``--workers`` or ``--threads-per-run`` is below 1."""
+    for name, value in (("--workers", workers), ("--threads-per-run", threads_per_run)):
+        if value is not None and value < 1:
+            raise ValueError(f"{name}={value}: must be at least 1")
+
+
 def run(args) -> int:
     """``taichi-sph sweep``: 0 all completed, 3 some failed, 2 bad input, 130 interrupted."""
-    for name, value in (("--workers", args.workers), ("--threads-per-run", args.threads_per_run)):
-        if value is not None and value < 1:
-            print(f"taichi-sph: error: {name}={value}: must be at least 1", file=sys.stderr)
-            return EXIT_BAD_INPUT
+    try:
+        check_layout(args.workers, args.threads_per_run)
+    except ValueError as exc:
+        print(f"taichi-sph: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         result = run_sweep(args.scene, args.grid, sets=args.sets, out=args.out, scheduler=args.scheduler,
                            workers=args.workers, threads_per_run=args.threads_per_run, arch=args.arch,

@@ -203,9 +203,20 @@ def test_report_and_command_line(tmp_path):
     assert len(read_csv(runs_csv)) == 6 and {r["seed"] for r in read_csv(runs_csv)} == {"0", "1"}
     # bad input: one line on stderr, exit 2, nothing run
     for bad in (["--count", "3"], ["--series", "v=3"], ["--set", "seed=4"], ["--ratios", "0.1,x"],
-                ["--ratios", "0.1", "--count", "9"], ["--numerics", "old"], ["--set", "nonsense=1"]):
+                ["--ratios", "0.1", "--count", "9"], ["--numerics", "old"], ["--set", "nonsense=1"],
+                ["--workers", "0"], ["--threads-per-run", "0"]):
         assert study.main(["--out", str(tmp_path), "--plot-only", *bad]) == 2, bad
     assert study.main(["--out", str(tmp_path / "empty"), "--plot-only"]) == 2
+
+
+def test_layout_options_reach_the_sweeps(tmp_path, monkeypatch):
+    """--workers and --threads-per-run are handed to every sweep of the study (two studies can share
+    two cores with one thread each)."""
+    seen = {}
+    monkeypatch.setattr(study, "run_study", lambda *a, **kw: seen.update(kw) or [])
+    study.main(["--out", str(tmp_path), "--series", "b=0.7", "--numerics", "seed", "--seeds", "1",
+                "--ratios", "0.16", "--workers", "1", "--threads-per-run", "1", "--quiet"])
+    assert seen["workers"] == 1 and seen["threads_per_run"] == 1
 
 
 def test_earlier_runs_included_from_a_study_table(tmp_path):

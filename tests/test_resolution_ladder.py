@@ -90,6 +90,7 @@ def test_tables_verdict_and_figure(tmp_path):
     # the command line
     assert ladder.main(["--out", str(out), "--plot-only", "--at", "12"]) == 0
     assert ladder.main(["--out", str(out), "--plot-only", "--n", "3008,x"]) == 2
+    assert ladder.main(["--out", str(out), "--plot-only", "--threads-per-run", "0"]) == 2
     assert ladder.main(["--out", str(tmp_path / "empty"), "--plot-only"]) == 2
 
 
@@ -97,6 +98,14 @@ def test_single_realisations_are_undetermined():
     pts = [{"n": 3008, "x_mean": 1.0, "x_min": 1.0, "x_max": 1.0, "x_n": 1},
            {"n": 10000, "x_mean": 1.1, "x_min": 1.1, "x_max": 1.1, "x_n": 1}]
     assert ladder._step(pts[0], pts[1], "x") == (pytest.approx(0.1), "undetermined")
+
+
+def test_layout_options_reach_the_sweeps(tmp_path, monkeypatch):
+    seen = {}
+    monkeypatch.setattr(ladder, "run_ladder", lambda *a, **kw: seen.update(kw) or [])
+    ladder.main(["--out", str(tmp_path), "--n", "3008", "--seeds", "2", "--workers", "1",
+                 "--threads-per-run", "1", "--quiet"])
+    assert seen["workers"] == 1 and seen["threads_per_run"] == 1
 
 
 def test_a_tiny_real_ladder(tmp_path):

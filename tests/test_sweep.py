@@ -70,6 +70,7 @@ BAD_SWEEPS = {
     "grid-and-set": (["sod", "--grid", "n=50", "--set", "n=60"], ["n", "--grid", "--set"]),
     "unknown-scene": (["nosuchscene", "--grid", "n=1"], ["nosuchscene", "sod"]),
     "no-grid": (["sod"], ["--grid"]),
+    "no-threads": (["sod", "--grid", "n=50", "--threads-per-run", "0"], ["--threads-per-run=0", "at least 1"]),
 }
 
 

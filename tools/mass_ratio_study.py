@@ -648,6 +648,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("sweeps/mass_ratio"), help="study folder")
     ap.add_argument("--scheduler", default=None, help="Dask scheduler address (default: a local cluster)")
     ap.add_argument("--workers", type=int, default=None, help="local Dask workers")
+    ap.add_argument("--threads-per-run", type=int, default=None, metavar="N",
+                    help="Taichi CPU threads per run (default: cores // workers); e.g. 1 when two studies share "
+                         "two cores")
     ap.add_argument("--arch", choices=("cpu", "cuda", "auto"), default=None)
     ap.add_argument("--plot-only", action="store_true", help="only tabulate and plot the sweeps under DIR")
     ap.add_argument("--at", type=float, default=None, metavar="HOURS",
@@ -661,6 +664,9 @@ def main(argv=None) -> int:
     try:
         if args.at is not None and not args.at >= 0:
             raise ValueError(f"--at {args.at}: expected a time >= 0 (hours)")
+        from taichi_sph.sweep import check_layout, plan_sweep
+
+        check_layout(args.workers, args.threads_per_run)
         if args.ratios is not None and args.count is not None:
             raise ValueError("give --ratios or --count, not both")
         sel = {"series": parse_series(args.series) if args.series is not None else None,
@@ -671,8 +677,6 @@ def main(argv=None) -> int:
         sets = parse_assignments(args.sets)
         plan_args = (sel["series"] or list(SERIES), sel["numerics"] or list(NUMERICS), sel["seeds"] or list(SEEDS),
                      sel["ratios"] or ratios())
-        from taichi_sph.sweep import plan_sweep
-
         first = study_sweeps(*plan_args, sets, args.out)[0]
         plan_sweep(SCENE, *first[1:], first[0])  # the --set keys and values, against the scene
     except (ValueError, ParameterError) as exc:
@@ -683,7 +687,7 @@ def main(argv=None) -> int:
     if not args.plot_only:
         try:
             results = run_study(*plan_args, sets, args.out, scheduler=args.scheduler, workers=args.workers,
-                                arch=args.arch, progress=not args.quiet)
+                                threads_per_run=args.threads_per_run, arch=args.arch, progress=not args.quiet)
         except ParameterError as exc:
             print(f"mass_ratio_study: error: {exc}", file=sys.stderr)
             return 2

@@ -379,11 +379,16 @@ def main(argv=None) -> int:
                     help="compare at this simulated time (hours; default: the latest every run reached)")
     ap.add_argument("--scheduler", default=None)
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--threads-per-run", type=int, default=None, metavar="N",
+                    help="Taichi CPU threads per run (default: cores // workers)")
     ap.add_argument("--arch", choices=("cpu", "cuda", "auto"), default=None)
     ap.add_argument("--plot-only", action="store_true", help="only tabulate and plot DIR")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     try:
+        from taichi_sph.sweep import check_layout
+
+        check_layout(args.workers, args.threads_per_run)
         ns, seeds = parse_ints(args.n, "n"), parse_ints(args.seeds, "seeds")
         sets = parse_assignments(args.sets)
         ladder_sweeps(ns, seeds, sets, args.out)
@@ -394,7 +399,8 @@ def main(argv=None) -> int:
     if not args.plot_only:
         try:
             results = run_ladder(ns, seeds, sets, args.out, args.reuse, scheduler=args.scheduler,
-                                 workers=args.workers, arch=args.arch, progress=not args.quiet)
+                                 workers=args.workers, threads_per_run=args.threads_per_run, arch=args.arch,
+                                 progress=not args.quiet)
         except ParameterError as exc:
             print(f"resolution_ladder: error: {exc}", file=sys.stderr)
             return 2
