@@ -11,6 +11,7 @@ import taichi as ti
 
 from taichi_sph import backend
 from taichi_sph.kernels import KERNELS, make_kernel
+from taichi_sph.kernels.exponential import exp_neg
 
 DIMS = (1, 2, 3)
 CASES = [(name, dim) for name in KERNELS for dim in DIMS]
@@ -164,3 +165,24 @@ def test_make_kernel_returns_requested():
         for dim in DIMS:
             k = make_kernel(name, dim)
             assert isinstance(k, cls) and k.dim == dim and k.name == name
+
+
+@ti.kernel
+def _exp_neg(x: ti.types.ndarray(), out: ti.types.ndarray(), T: ti.template()):
+    for i in x:
+        out[i] = exp_neg(x[i], T)
+
+
+def test_exp_neg_against_numpy():
+    """The exponential kernel's (and softening's) e^-x: a few ulp over the kernel's support, and
+    still close to round-off at x = 50 where the softening stops using it."""
+    dtype = backend.current().numpy_real
+    x = np.concatenate([np.linspace(0.0, 10.0, 20001), np.linspace(10.0, 50.0, 4001)]).astype(dtype)
+    out = np.zeros_like(x)
+    _exp_neg(x, out, backend.current().real)
+    exact = np.exp(-x.astype(np.float64))
+    ulps = np.abs(out.astype(np.float64) - exact) / (exact * np.finfo(dtype).eps)
+    # relative error in units of the precision's epsilon, by range (measured f64: 1.0, 2.6, 4.1, 23)
+    for (a, b), bound in (((0, 1), 1.5), ((1, 5), 3.0), ((5, 10), 6.0), ((10, 50), 32.0)):
+        worst = ulps[(x >= a) & (x <= b)].max()
+        assert worst <= bound, (a, b, worst)
